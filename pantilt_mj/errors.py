@@ -1,0 +1,19 @@
+"""The one exception type for users' mistakes.
+
+The CLI turns a ``UserError`` into one line on stderr and exit code 2; any
+other exception is a bug and may show a traceback.
+"""
+
+from __future__ import annotations
+
+
+class UserError(Exception):
+    """Bad input from a user: a scenario file, a CLI flag or a model file."""
+
+
+class ModelError(UserError):
+    """A model file that is missing or malformed, or an override that does not fit it."""
+
+
+class ScenarioError(UserError):
+    """A scenario file that does not validate."""
