@@ -1,0 +1,307 @@
+"""The ``pantilt-mj`` command line: parse, dispatch, print. No numerics here.
+
+Exit codes: 0 success; 1 ``compare --check`` found an expectation that does
+not hold; 2 bad input (one line on stderr, nothing already written lost);
+3 a run diverged; 130 interrupted (Ctrl-C), finished results kept.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from .errors import UserError
+
+EXIT_CHECK, EXIT_USAGE, EXIT_DIVERGED, EXIT_INTERRUPTED = 1, 2, 3, 130
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports bad flags as one line, exit 2, like every other user error."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        raise UserError(f"{self.prog}: {message}")
+
+
+def write_json(path: Path, obj: object) -> None:
+    """Write JSON atomically: a temporary file in the same folder, renamed into place."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as f:
+            json.dump(obj, f, indent=2, allow_nan=False)
+            f.write("\n")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _prepare_out(paths: Sequence[Path], force: bool) -> None:
+    """Refuse to overwrite results without --force, and check the folders are writable, before any run."""
+    for p in paths:
+        if p.exists() and not force:
+            raise UserError(f"{p}: exists (use --force to overwrite)")
+        d = p.parent
+        try:
+            d.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise UserError(f"{d}: cannot create output folder: {exc.strerror}") from None
+        if not os.access(d, os.W_OK):
+            raise UserError(f"{d}: output folder is not writable")
+
+
+def _out_dir(args: argparse.Namespace, name: str) -> Path:
+    return Path(args.out) if args.out else Path("runs") / name
+
+
+# -- plant ----------------------------------------------------------------
+def cmd_plant(args: argparse.Namespace) -> int:
+    from .dynamics import alpha_bounds, inverse_dynamics
+    from .plant import load_model, read_params, torque_limits
+    from .trajectory import PaperTrajectory
+
+    model = load_model(args.model)
+    p = read_params(model)
+    traj = PaperTrajectory()
+    T = traj.period
+    t = 4 * T + np.linspace(0.0, T, 20000, endpoint=False)
+    s = traj.sample(t)
+    tau = inverse_dynamics(p, s.q, s.qd, s.qdd)
+    lim = torque_limits(model)
+    rows = [
+        ("m1", "kg", p.m1), ("m2", "kg", p.m2), ("l1", "m", p.l1), ("l2", "m", p.l2),
+        ("J pan", "kg·m²", p.J[0]), ("J tilt", "kg·m²", p.J[1]),
+        ("Fs pan", "N·m", p.Fs[0]), ("Fs tilt", "N·m", p.Fs[1]),
+        ("Fv pan", "N·m·s/rad", p.Fv[0]), ("Fv tilt", "N·m·s/rad", p.Fv[1]),
+        ("torque limit pan", "N·m", lim[0]), ("torque limit tilt", "N·m", lim[1]),
+        ("timestep", "s", model.opt.timestep),
+    ]
+    print(f"Plant {args.model or 'models/pan_tilt.xml'}")
+    for name, unit, v in rows:
+        print(f"  {name:<18} {v:>10.4g}  {unit}")
+    rms = np.sqrt(np.mean(tau**2, axis=0))
+    peak = np.max(np.abs(tau), axis=0)
+    print("Torque the eq (42) trajectory needs on this plant (analytic model, one steady period):")
+    print(f"  RMS  pan {rms[0]:.2f} N·m   tilt {rms[1]:.2f} N·m   (paper's runs: 7.49 and 2.00)")
+    print(f"  peak pan {peak[0]:.2f} N·m   tilt {peak[1]:.2f} N·m")
+    a = alpha_bounds(p, traj)
+    print(f"  alpha of eq (18), margin 1.5: pan {a[0]:.2f} N·m   tilt {a[1]:.2f} N·m")
+    return 0
+
+
+# -- run / compare ----------------------------------------------------------
+def _exit_for(status: str) -> int:
+    return EXIT_DIVERGED if status == "diverged" else 0
+
+
+def _print_status(name: str, variant: str, metrics: dict) -> None:
+    st = metrics["status"]
+    extra = f" at t = {metrics['t_end']:.3f} s: {metrics['reason']}" if st != "completed" else ""
+    print(f"{name} [{variant}]: {st}{extra}", file=sys.stderr if st != "completed" else sys.stdout)
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from .runner import finish_variant, run_variant
+    from .scenario import load_scenario
+
+    sc = load_scenario(args.scenario)
+    variant = args.variant or next(iter(sc.variants))
+    if variant not in sc.variants:
+        raise UserError(f"--variant: {variant!r} is not in {sc.path} (has {', '.join(sc.variants)})")
+    out = _out_dir(args, sc.name) / variant
+    _prepare_out([out / "metrics.json"], args.force)
+    try:
+        vr = run_variant(sc, variant, seed=args.seed, duration=args.duration)
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    write_json(out / "metrics.json", vr.metrics)
+    _print_status(sc.name, variant, vr.metrics)
+    print(f"wrote {out / 'metrics.json'}")
+    return _exit_for(vr.metrics["status"])
+
+
+def format_tables(summary: dict, labels: dict[str, str]) -> str:
+    """Tables 1 and 2 in the paper's layout: our variants, then the paper's two columns, and ratios."""
+    names = list(summary["variants"])
+    crit = [("worst_e_deg", "Absolute worst case error (deg)"), ("rms_e_deg", "RMS position error (deg)"),
+            ("rms_tau", "RMS control input (N·m)")]
+    lines = []
+    for num, ax in ((1, "pan"), (2, "tilt")):
+        lines.append(f"Table {num}. {ax.capitalize()} axis performance specification")
+        heads = [f"ours: {labels.get(n, n)}" for n in names] + ["paper: with AFB", "paper: without AFB"]
+        w = max(18, *(len(h) for h in heads))
+        lines.append(f"  {'criterion':<34}" + "".join(f"{h:>{w + 2}}" for h in heads))
+        for key, text in crit:
+            vals = [summary["variants"][n]["axes"][ax][key] for n in names]
+            p = summary["paper"][ax][key]
+            cells = [("n/a" if v is None else f"{v:.3f}") for v in vals] + [f"{p['afb']:.2f}", f"{p['no_afb']:.2f}"]
+            lines.append(f"  {text:<34}" + "".join(f"{c:>{w + 2}}" for c in cells))
+        if "no_afb" in names:
+            for n in names:
+                if n == "no_afb":
+                    continue
+                base = summary["variants"]["no_afb"]["axes"][ax]
+                mine = summary["variants"][n]["axes"][ax]
+                parts = []
+                for key, _ in crit:
+                    r = None if not base[key] or mine[key] is None else mine[key] / base[key]
+                    parts.append(f"{key} {('n/a' if r is None else f'{r:.2f}')} (paper {summary['paper'][ax][key]['ratio']:.2f})")
+                lines.append(f"  ratio {labels.get(n, n)} / without AFB: " + ", ".join(parts))
+        lines.append("")
+    return "\n".join(lines)
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    from .runner import compare_summary, evaluate_checks, run_variant
+    from .scenario import load_scenario
+
+    scenarios = [load_scenario(p) for p in args.scenario]  # validate every file before running any
+    outs = {id(sc): _out_dir(args, sc.name) if len(scenarios) == 1 else (Path(args.out or "runs") / sc.name)
+            for sc in scenarios}
+    names = [sc.name for sc in scenarios]
+    if len(set(names)) != len(names):
+        raise UserError(f"scenario names must be unique in one compare, got {names}")
+    _prepare_out([outs[id(sc)] / "compare.json" for sc in scenarios], args.force)
+    code = 0
+    for sc in scenarios:
+        out = outs[id(sc)]
+        runs = {}
+        try:
+            for v in sc.variants:
+                vr = run_variant(sc, v, seed=args.seed, duration=args.duration)
+                runs[v] = vr
+                write_json(out / v / "metrics.json", vr.metrics)
+                _print_status(sc.name, v, vr.metrics)
+        except KeyboardInterrupt:
+            print("interrupted", file=sys.stderr)
+            return EXIT_INTERRUPTED
+        summary = compare_summary(sc, runs)
+        checks = evaluate_checks(sc, summary)
+        summary["checks"] = [{"metric": m, "passed": ok, "detail": d} for m, ok, d in checks]
+        write_json(out / "compare.json", summary)
+        labels = {k: (v.label or k) for k, v in sc.variants.items()}
+        print(f"\n{sc.name}: {sc.description}\n" if sc.description else f"\n{sc.name}\n")
+        print(format_tables(summary, labels))
+        for name, r in runs.items():
+            lc = ", ".join(f"{x:.3f}" for x in r.metrics["axes"]["pan"]["rms_e_deg_per_period"])
+            lt = ", ".join(f"{x:.3f}" for x in r.metrics["axes"]["tilt"]["rms_e_deg_per_period"])
+            print(f"learning curve {labels[name]}: RMS e per period (deg) pan [{lc}]  tilt [{lt}]")
+        for name, r in runs.items():
+            ax = r.metrics["axes"]
+            j = " ".join(f"{a}: J^ {ax[a]['J_hat'] if ax[a]['J_hat'] is None else round(ax[a]['J_hat'], 3)}"
+                         f" (true {ax[a]['J_true']:g}), Fs^ {ax[a]['Fs_hat']:.3f} (true {ax[a]['Fs_true']:g})"
+                         for a in ax)
+            print(f"estimates {labels[name]}: {j}")
+        print(f"wrote {out / 'compare.json'}")
+        if any(r.metrics["status"] == "diverged" for r in runs.values()) and sc.expect.status != "diverged":
+            code = max(code, EXIT_DIVERGED)
+        if args.check:
+            failed = [(m, d) for m, ok, d in checks if not ok]
+            for m, ok, d in checks:
+                print(f"  check {'ok  ' if ok else 'FAIL'} {m}: {d}")
+            if failed:
+                print(f"{sc.name}: {len(failed)} expectation(s) do not hold", file=sys.stderr)
+                code = code or EXIT_CHECK
+    return code
+
+
+def cmd_gains(args: argparse.Namespace) -> int:
+    from .hybrid import LawConfig, gain_check
+    from .scenario import load_scenario
+
+    sc = load_scenario(args.scenario)
+    for v, var in sc.variants.items():
+        cfg = LawConfig(**sc.controller_for(v).law_kwargs(), afb=var.afb)
+        print(f"[{v}] {var.label}")
+        print(gain_check(cfg).format())
+    return 0
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    from .runner import build_loop
+    from .scenario import load_scenario
+
+    for p in args.files:
+        sc = load_scenario(p)
+        for v in sc.variants:
+            build_loop(sc, v, duration=min(sc.simulation.duration, 1.0))  # builds plant, observer and law
+        print(f"{p}: ok ({', '.join(sc.variants)})")
+    return 0
+
+
+def cmd_estimators(args: argparse.Namespace) -> int:
+    from .encoder import EncoderConfig
+    from .estimators import estimator_report, format_report
+
+    rep = estimator_report(encoder_config=EncoderConfig(counts_per_rev=args.counts_per_rev,
+                                                        noise_counts=args.noise_counts),
+                           duration=args.duration, seed=args.seed)
+    print(format_report(rep))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="pantilt-mj", description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    s = sub.add_parser("plant", help="print the plant's parameters and the torque eq (42) needs")
+    s.add_argument("--model", help="MJCF file (default models/pan_tilt.xml)")
+    s.set_defaults(func=cmd_plant)
+
+    def run_flags(s: argparse.ArgumentParser) -> None:
+        s.add_argument("--out", help="output folder (default runs/<scenario name>)")
+        s.add_argument("--seed", type=int, help="override the scenario's seed")
+        s.add_argument("--duration", type=float, help="override the run length, s")
+        s.add_argument("--force", action="store_true", help="overwrite existing results")
+
+    s = sub.add_parser("run", help="run one variant of a scenario")
+    s.add_argument("scenario")
+    s.add_argument("--variant", help="variant name (default: the scenario's first)")
+    run_flags(s)
+    s.set_defaults(func=cmd_run)
+
+    s = sub.add_parser("compare", help="run every variant and print Tables 1-2")
+    s.add_argument("scenario", nargs="+")
+    s.add_argument("--check", action="store_true", help="exit 1 when the scenario's [expect] does not hold")
+    run_flags(s)
+    s.set_defaults(func=cmd_compare)
+
+    s = sub.add_parser("gains", help="check the sufficient condition (33)")
+    s.add_argument("scenario")
+    s.set_defaults(func=cmd_gains)
+
+    s = sub.add_parser("validate", help="check scenario files without running them")
+    s.add_argument("files", nargs="+")
+    s.set_defaults(func=cmd_validate)
+
+    s = sub.add_parser("estimators", help="CHGO against finite differences on the eq (42) trajectory")
+    s.add_argument("--counts-per-rev", type=int, default=16384)
+    s.add_argument("--noise-counts", type=float, default=0.0)
+    s.add_argument("--duration", type=float, default=30.0)
+    s.add_argument("--seed", type=int, default=0)
+    s.set_defaults(func=cmd_estimators)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    try:
+        args = build_parser().parse_args(argv)
+        return args.func(args)
+    except UserError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+if __name__ == "__main__":
+    sys.exit(main())

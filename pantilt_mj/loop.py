@@ -1,0 +1,273 @@
+"""The closed loop: the only module that knows both MuJoCo and the controller.
+
+One control tick (DESIGN.md): desired sample → encoder(true q) → cascaded HGO
+→ hybrid law → saturated τ held in ``d.ctrl`` until the next tick, one row of
+the :class:`~pantilt_mj.record.Record` written. The tick runs from MuJoCo's
+``mjcb_control`` on its own clock: it fires when ``d.time`` reaches the next
+tick time, so extra ``mj_forward`` calls (a viewer, a reset) never advance the
+observer or the law, and integrators that call the callback several times per
+step would still tick once per control period.
+
+Notes on what is recorded: the true acceleration is MuJoCo's ``qacc`` as left
+by the previous physics step (the callback runs before this step's
+acceleration is computed), i.e. one physics step old.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import mujoco
+import numba
+import numpy as np
+
+from .encoder import Encoder, encoder_read
+from .hybrid import G_TAUMAX, HybridLaw, law_step
+from .observer import CascadedHGO, chgo_step
+from .plant import JOINTS
+from .record import FIELDS, Record
+
+__all__ = ["ClosedLoop", "RunResult", "Action", "installed_control", "DIVERGENCE_Q", "DIVERGENCE_TAU_FACTOR"]
+
+# Divergence bounds: a joint more than a full turn from zero has lost the
+# trajectory (eq 42 stays within ±1.9 rad), and a torque command 100× the
+# actuator limit is no longer a controller acting on the plant.
+DIVERGENCE_Q = 2.0 * math.pi
+DIVERGENCE_TAU_FACTOR = 100.0
+
+STATUS_OK, STATUS_NONFINITE, STATUS_Q_BOUND, STATUS_TAU_BOUND = 0, 1, 2, 3
+_REASONS = {
+    STATUS_NONFINITE: "non-finite state or command",
+    STATUS_Q_BOUND: f"|q| beyond {DIVERGENCE_Q:.3f} rad",
+    STATUS_TAU_BOUND: f"|tau command| beyond {DIVERGENCE_TAU_FACTOR:g} x the torque limit",
+}
+
+
+@numba.njit(cache=True)
+def _tick(
+    k: int, dt: float,
+    qpos: np.ndarray, qvel: np.ndarray, qacc: np.ndarray, ctrl: np.ndarray, qfrc: np.ndarray,
+    qadr: np.ndarray, dadr: np.ndarray, uadr: np.ndarray,
+    desired: np.ndarray, noise: np.ndarray, dist: np.ndarray,
+    enc_params: np.ndarray, enc_buf: np.ndarray, enc_head: np.ndarray,
+    Ad: np.ndarray, Bd: np.ndarray, obs_x: np.ndarray,
+    gains: np.ndarray, scal: np.ndarray, int_e: np.ndarray, mem: np.ndarray, phi: np.ndarray,
+    work: np.ndarray, est: np.ndarray, law_out: np.ndarray, row: np.ndarray, afb: bool,
+) -> int:
+    """One control tick; returns a status code (0 ok). ``work`` is (3, n): q, y, spare."""
+    n = qadr.shape[0]
+    q = work[0]
+    y = work[1]
+    for j in range(n):
+        q[j] = qpos[qadr[j]]
+    encoder_read(q, enc_params, noise[k], enc_buf, enc_head, y)
+    chgo_step(Ad, Bd, obs_x, y, est)
+    des = desired[k]
+    law_step(k, est, des, gains, scal, int_e, mem, phi, law_out)
+    status = 0
+    for j in range(n):
+        tau = law_out[2, j]
+        if not (math.isfinite(tau) and math.isfinite(law_out[4, j]) and math.isfinite(q[j])):
+            status = 1
+            tau = 0.0
+        elif abs(q[j]) > DIVERGENCE_Q:
+            status = 2
+        elif abs(law_out[4, j]) > DIVERGENCE_TAU_FACTOR * gains[G_TAUMAX, j]:
+            status = 3
+        ctrl[uadr[j]] = tau
+        qfrc[dadr[j]] = dist[k, j]
+    # one record row, in record.FIELDS order
+    row[0] = k * dt
+    for j in range(n):
+        row[1 + 0 * n + j] = q[j]
+        row[1 + 1 * n + j] = qvel[dadr[j]]
+        row[1 + 2 * n + j] = qacc[dadr[j]]
+        row[1 + 3 * n + j] = y[j]
+        row[1 + 4 * n + j] = est[0, j]
+        row[1 + 5 * n + j] = est[1, j]
+        row[1 + 6 * n + j] = est[2, j]
+        row[1 + 7 * n + j] = des[0, j]
+        row[1 + 8 * n + j] = des[1, j]
+        row[1 + 9 * n + j] = des[2, j]
+        row[1 + 10 * n + j] = law_out[0, j]
+        row[1 + 11 * n + j] = law_out[1, j]
+        row[1 + 12 * n + j] = ctrl[uadr[j]]
+        row[1 + 13 * n + j] = law_out[3, j]
+        row[1 + 14 * n + j] = phi[j] if afb else np.nan
+        row[1 + 15 * n + j] = phi[n + j]
+        row[1 + 16 * n + j] = dist[k, j]
+    return status
+
+
+assert list(FIELDS)[:17] == ["q", "qd", "qdd", "y", "q_hat", "qd_hat", "qdd_hat", "q_des", "qd_des",
+                             "qdd_des", "e", "r_h", "tau", "theta_hat", "J_hat", "Fs_hat", "tau_dist"]
+
+
+@dataclass(frozen=True)
+class Action:
+    """Something the loop does at a control tick (a scenario event): ``apply(loop, k)``."""
+
+    tick: int
+    apply: Callable[["ClosedLoop", int], None]
+    label: str = ""
+
+
+@dataclass
+class RunResult:
+    """What a run produced. ``status``: completed, diverged or interrupted."""
+
+    record: Record
+    status: str
+    t_end: float
+    reason: str = ""
+
+
+class installed_control:
+    """Context manager: install ``callback`` as ``mjcb_control``; restore the previous one on exit.
+
+    ``set_mjcb_control`` is process-global; the previous callback comes back
+    also when the body raises.
+    """
+
+    def __init__(self, callback: Callable[[mujoco.MjModel, mujoco.MjData], None]) -> None:
+        self._cb = callback
+        self._prev: object = None
+
+    def __enter__(self) -> "installed_control":
+        self._prev = mujoco.get_mjcb_control()
+        mujoco.set_mjcb_control(self._cb)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        mujoco.set_mjcb_control(self._prev)
+
+
+@dataclass
+class ClosedLoop:
+    """Encoder → CHGO → hybrid law on a MuJoCo pan-tilt, sampled at ``control_dt``.
+
+    ``desired``: shape (K, 3, n), q_d, q̇_d, q̈_d at every tick k·control_dt
+    (K ticks = the run). ``disturbance``: (K, n) external torque (N·m) held
+    over each tick, applied through ``qfrc_applied``. ``actions``: scenario
+    events applied at their tick, before the tick runs.
+    """
+
+    model: mujoco.MjModel
+    encoder: Encoder
+    observer: CascadedHGO
+    law: HybridLaw
+    desired: np.ndarray
+    control_dt: float
+    disturbance: np.ndarray | None = None
+    actions: Sequence[Action] = ()
+    chunk_seconds: float = 0.1
+    on_chunk: Callable[[Record, int, int], None] | None = None
+    data: mujoco.MjData = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        m = self.model
+        self.n = len(JOINTS)
+        steps = self.control_dt / m.opt.timestep
+        self.steps_per_tick = int(round(steps))
+        if self.steps_per_tick < 1 or abs(steps - self.steps_per_tick) > 1e-9 * steps:
+            from .errors import UserError
+            raise UserError(
+                f"simulation.control_rate: {1 / self.control_dt:g} Hz is not an integer divisor of the "
+                f"physics rate {1 / m.opt.timestep:g} Hz")
+        if m.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4:
+            from .errors import UserError
+            raise UserError("plant.model: RK4 integrator calls mjcb_control four times a step; use implicitfast or Euler")
+        self.ticks = self.desired.shape[0]
+        self.qadr = np.array([m.joint(j).qposadr[0] for j in JOINTS], dtype=np.int64)
+        self.dadr = np.array([m.joint(j).dofadr[0] for j in JOINTS], dtype=np.int64)
+        self.uadr = np.array([m.actuator(j).id for j in JOINTS], dtype=np.int64)
+        self.data = mujoco.MjData(m)
+        if self.disturbance is None:
+            self.disturbance = np.zeros((self.ticks, self.n))
+        self.noise = self.encoder.draw_noise(self.ticks)
+        self.record = Record(n=self.n, capacity=self.ticks)
+        self._work = np.zeros((3, self.n))
+        self._est = np.zeros((3, self.n))
+        self._actions = sorted(self.actions, key=lambda a: a.tick)
+
+    # -- the callback -----------------------------------------------------
+    def _callback(self, m: mujoco.MjModel, d: mujoco.MjData) -> None:
+        if d.time < self._t_next or self._k >= self._stop:
+            return
+        k = self._k
+        while self._ai < len(self._actions) and self._actions[self._ai].tick <= k:
+            self._actions[self._ai].apply(self, k)
+            self._ai += 1
+        enc, obs, law = self.encoder, self.observer, self.law
+        status = _tick(
+            k, self.control_dt, d.qpos, d.qvel, d.qacc, d.ctrl, d.qfrc_applied,
+            self.qadr, self.dadr, self.uadr, self.desired, self.noise, self.disturbance,
+            enc.params, enc.buf, enc.head, obs.Ad, obs.Bd, obs.x,
+            law.gains, law.scal, law.int_e, law.mem, law.phi,
+            self._work, self._est, law.out, self.record.data[k], law.config.afb,
+        )
+        self._k = k + 1
+        self.record.size = self._k
+        self._t_next = self._k * self.control_dt - 0.5 * m.opt.timestep
+        if status != STATUS_OK:
+            self._stop = self._k
+            self._reason = _REASONS[status]
+            d.ctrl[:] = 0.0
+
+    # -- running ----------------------------------------------------------
+    def reset(self, q0: np.ndarray | None = None) -> None:
+        """Reset plant, encoder, observer and law; the plant starts at rest at ``q0`` (default q_d(0))."""
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        q0 = self.desired[0, 0] if q0 is None else np.asarray(q0, dtype=float)
+        d.qpos[self.qadr] = q0
+        self.encoder.reset(q0)
+        self.observer.reset(self.encoder.read(q0))
+        self.law.reset()
+        self.record.size = 0
+        self._k, self._ai, self._t_next = 0, 0, -0.5 * m.opt.timestep
+        self._stop = self.ticks
+        self._reason = ""
+
+    def _warning(self) -> str:
+        bad = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS,
+               mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADCTRL)
+        for w in bad:
+            if self.data.warning[int(w)].number > 0:
+                return f"MuJoCo warning {w.name}"
+        return ""
+
+    def run(self, q0: np.ndarray | None = None) -> RunResult:
+        """Run all ticks (or until divergence). KeyboardInterrupt propagates after the
+        record is consistent; ``self.result`` then holds the partial run."""
+        self.reset(q0)
+        m, d = self.model, self.data
+        chunk_ticks = max(1, int(round(self.chunk_seconds / self.control_dt)))
+        sent = 0
+        status = "completed"
+        self.result = RunResult(self.record, "interrupted", 0.0)
+        try:
+            with installed_control(self._callback):
+                while self._k < self._stop:
+                    target = min(self._k + chunk_ticks, self._stop)
+                    # ticks k..target-1, each held for its whole control period
+                    mujoco.mj_step(m, d, (target - self._k) * self.steps_per_tick)
+                    warn = self._warning()
+                    if warn and not self._reason:
+                        self._stop = self._k
+                        self._reason = warn
+                    if self.on_chunk is not None and self._k > sent:
+                        self.on_chunk(self.record, sent, self._k)
+                        sent = self._k
+        except KeyboardInterrupt:
+            self.result = RunResult(self.record, "interrupted", self._t_end(), "interrupted by the user")
+            raise
+        if self._reason:
+            status = "diverged"
+        self.result = RunResult(self.record, status, self._t_end(), self._reason)
+        return self.result
+
+    def _t_end(self) -> float:
+        return float(self.record.t[-1]) if self.record.size else 0.0

@@ -1,0 +1,189 @@
+"""Headless runner: scenario + variant → closed loop → result and metrics.
+
+Builds the plant, trajectory, encoder, observer and law that a scenario
+describes, runs the loop, and computes the metrics from the record. The
+comparison of variants (AFB against no-AFB) and the ``[expect]`` checks live
+here too; printing and files are the CLI's job.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from . import __version__
+from .dynamics import alpha_bounds
+from .encoder import Encoder, EncoderConfig
+from .errors import UserError
+from .hybrid import HybridLaw, LawConfig, gain_check
+from .loop import ClosedLoop, RunResult
+from .metrics import compute_metrics
+from .observer import CascadedHGO, ObserverConfig
+from .plant import load_model, read_params, torque_limits
+from .record import Record
+from .scenario import Scenario, wrap
+from .trajectory import PaperTrajectory
+
+__all__ = ["VariantRun", "build_loop", "run_variant", "compare_summary", "evaluate_checks", "PAPER_TABLES"]
+
+# Tables 1-2 of the paper: (with AFB, without AFB) per axis and criterion.
+PAPER_TABLES: dict[str, dict[str, tuple[float, float]]] = {
+    "pan": {"worst_e_deg": (1.01, 1.94), "rms_e_deg": (0.22, 0.42), "rms_tau": (7.49, 7.47)},
+    "tilt": {"worst_e_deg": (0.63, 1.24), "rms_e_deg": (0.10, 0.23), "rms_tau": (2.00, 1.80)},
+}
+
+
+@dataclass
+class VariantRun:
+    """One finished (or diverged) run of one variant, with everything needed to report it."""
+
+    scenario: Scenario
+    variant: str
+    seed: int
+    result: RunResult
+    metrics: dict[str, object]
+    loop: ClosedLoop
+
+    @property
+    def record(self) -> Record:
+        return self.result.record
+
+
+def _trajectory(sc: Scenario) -> PaperTrajectory:
+    return PaperTrajectory(start=sc.trajectory.start)
+
+
+def build_loop(sc: Scenario, variant: str, seed: int | None = None, duration: float | None = None,
+               on_chunk: Callable[[Record, int, int], None] | None = None) -> ClosedLoop:
+    """The closed loop a scenario describes for one variant (nothing is run)."""
+    try:
+        model = load_model(sc.model_path(), sc.plant.overrides())
+        true = read_params(model)
+        traj = _trajectory(sc)
+        dt = 1.0 / sc.simulation.control_rate
+        T_run = sc.simulation.duration if duration is None else duration
+        if not T_run > 0:
+            raise UserError(f"--duration: must be positive, got {T_run}")
+        ticks = int(np.floor(T_run / dt + 1e-9))
+        s = traj.sample(np.arange(ticks) * dt)
+        desired = np.ascontiguousarray(np.stack([s.q, s.qd, s.qdd], axis=1))
+        v = sc.variants[variant]
+        cc = sc.controller_for(variant)
+        cfg = LawConfig(**cc.law_kwargs(), afb=v.afb)
+        if cc.alpha == "auto":
+            alpha = alpha_bounds(true, traj, margin=cc.alpha_margin, include_motor_inertia=not v.afb)
+        else:
+            alpha = np.asarray(cc.alpha, dtype=float)
+        period = traj.period if cc.period == "trajectory" else float(cc.period)
+        law = HybridLaw(cfg, n=2, dt=dt, period=period, alpha=alpha, tau_max=torque_limits(model))
+        enc_kw = {k: x for k, x in sc.encoder.model_dump().items() if x is not None}
+        obs_kw = {k: x for k, x in sc.observer.model_dump().items() if x is not None}
+        seed = sc.simulation.seed if seed is None else seed
+        enc = Encoder(EncoderConfig(**enc_kw), n=2, seed=seed)
+        obs = CascadedHGO(ObserverConfig(**obs_kw), n=2, dt=dt)
+        loop = ClosedLoop(model=model, encoder=enc, observer=obs, law=law, desired=desired,
+                          control_dt=dt, on_chunk=on_chunk)
+    except UserError as exc:
+        raise wrap(sc.path, exc) from None
+    loop.true_params = true
+    loop.trajectory = traj
+    return loop
+
+
+def run_variant(sc: Scenario, variant: str, seed: int | None = None, duration: float | None = None,
+                on_chunk: Callable[[Record, int, int], None] | None = None) -> VariantRun:
+    """Build and run one variant; KeyboardInterrupt propagates (``loop.result`` holds the partial run)."""
+    loop = build_loop(sc, variant, seed, duration, on_chunk)
+    seed = sc.simulation.seed if seed is None else seed
+    q0 = None if sc.plant.q0 is None else np.asarray(sc.plant.q0)
+    t0 = time.perf_counter()
+    try:
+        result = loop.run(q0)
+    finally:
+        wall = time.perf_counter() - t0
+        loop.wall_s = wall
+    return finish_variant(sc, variant, seed, loop, loop.result, wall)
+
+
+def finish_variant(sc: Scenario, variant: str, seed: int, loop: ClosedLoop, result: RunResult,
+                   wall: float) -> VariantRun:
+    """Metrics of a (possibly partial) run."""
+    true = loop.true_params
+    m = compute_metrics(result.record, loop.trajectory.period, np.asarray(true.J), np.asarray(true.Fs),
+                        loop.law.gains[6])
+    v = sc.variants[variant]
+    metrics: dict[str, object] = {
+        "scenario": sc.name,
+        "variant": variant,
+        "label": v.label or variant,
+        "afb": v.afb,
+        "seed": seed,
+        "status": result.status,
+        "reason": result.reason,
+        **m,
+        "alpha": loop.law.gains[5].tolist(),
+        "gain_check_33": gain_check(loop.law.config).to_dict(),
+        "version": __version__,
+        "timing": {"wall_s": wall, "sim_per_wall": (m["t_end"] or 0.0) / wall if wall > 0 else None},
+    }
+    return VariantRun(sc, variant, seed, result, metrics, loop)
+
+
+def _ratio(a: float | None, b: float | None) -> float | None:
+    if a is None or b is None or b == 0:
+        return None
+    return a / b
+
+
+def compare_summary(sc: Scenario, runs: dict[str, VariantRun], afb: str = "afb", base: str = "no_afb") -> dict:
+    """compare.json: every variant's metrics, ratios afb/no_afb, and the paper's figures."""
+    out: dict[str, object] = {
+        "scenario": sc.name,
+        "variants": {k: {kk: vv for kk, vv in r.metrics.items() if kk != "timing"} for k, r in runs.items()},
+        "paper": {ax: {c: {"afb": a, "no_afb": b, "ratio": a / b} for c, (a, b) in crit.items()}
+                  for ax, crit in PAPER_TABLES.items()},
+    }
+    if afb in runs and base in runs:
+        ratios = {}
+        for ax in PAPER_TABLES:
+            ra, rb = runs[afb].metrics["axes"][ax], runs[base].metrics["axes"][ax]
+            ratios[ax] = {c: _ratio(ra[c], rb[c]) for c in PAPER_TABLES[ax]}
+            ratios[ax]["last_period_rms_e_deg"] = _ratio(ra["last_period"]["rms_e_deg"], rb["last_period"]["rms_e_deg"])
+        out["ratios"] = ratios
+    out["timing"] = {k: r.metrics["timing"] for k, r in runs.items()}
+    return out
+
+
+def _lookup(d: object, path: str) -> object:
+    for part in path.split("."):
+        if isinstance(d, dict) and part in d:
+            d = d[part]
+        elif isinstance(d, list) and part.lstrip("-").isdigit() and -len(d) <= int(part) < len(d):
+            d = d[int(part)]
+        else:
+            raise KeyError(part)
+    return d
+
+
+def evaluate_checks(sc: Scenario, summary: dict) -> list[tuple[str, bool, str]]:
+    """Each [expect] check as (metric, passed, text)."""
+    out = []
+    for name, v in summary["variants"].items():
+        ok = v["status"] == sc.expect.status
+        out.append((f"variants.{name}.status", ok, f"{v['status']} (expected {sc.expect.status})"))
+    for c in sc.expect.checks:
+        try:
+            val = _lookup(summary, c.metric)
+        except KeyError:
+            out.append((c.metric, False, "no such metric in compare.json"))
+            continue
+        if not isinstance(val, (int, float)) or isinstance(val, bool):
+            out.append((c.metric, False, f"not a number: {val!r}"))
+            continue
+        ok = (c.min is None or val >= c.min) and (c.max is None or val <= c.max)
+        rng = f"[{'-inf' if c.min is None else c.min}, {'inf' if c.max is None else c.max}]"
+        out.append((c.metric, ok, f"{val:.4g} in {rng}" + (f"  ({c.why})" if c.why else "")))
+    return out

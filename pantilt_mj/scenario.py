@@ -1,0 +1,236 @@
+"""Scenario files: schema, loading and validation.
+
+A scenario is a TOML file in ``scenarios/``, one experiment per file, its
+purpose on line 1 (a comment). Every key is typed and documented here;
+unknown keys are errors. :func:`load_scenario` returns a validated
+:class:`Scenario` or raises :class:`~pantilt_mj.errors.ScenarioError` with one
+line ``FILE: key.path: reason, got VALUE``.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+from typing import Annotated, Literal, Union
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from .errors import ScenarioError, UserError
+
+__all__ = ["Scenario", "load_scenario", "Variant", "Check"]
+
+PerJoint = Union[
+    Annotated[list[float], Field(min_length=2, max_length=2)],
+    dict[Literal["pan", "tilt"], float],
+]
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, validate_default=True)
+
+
+class Simulation(_Section):
+    """Run length, control rate and seed."""
+
+    duration: float = Field(20 * math.pi, gt=0, description="simulated time, s (default 10 periods of eq 42)")
+    control_rate: float = Field(1000.0, gt=0, description="controller rate, Hz; an integer divisor of the physics rate")
+    seed: int = Field(0, ge=0, description="seed of every random draw (encoder noise, random disturbances)")
+
+
+class Plant(_Section):
+    """The MJCF plant and parameter overrides (models/README.md lists the defaults)."""
+
+    model: str | None = Field(None, description="MJCF path, relative to the scenario file; default models/pan_tilt.xml")
+    J: PerJoint | None = Field(None, description="motor inertia (joint armature), kg·m², per joint")
+    Fs: PerJoint | None = Field(None, description="static friction (frictionloss), N·m, per joint")
+    Fv: PerJoint | None = Field(None, description="viscous friction (damping), N·m·s/rad, per joint")
+    torque_limit: PerJoint | None = Field(None, description="actuator limit (ctrlrange), N·m, per joint")
+    m1: float | None = Field(None, gt=0, description="pan disk mass, kg")
+    m2: float | None = Field(None, gt=0, description="tilt rod mass, kg")
+    l1: float | None = Field(None, gt=0, description="pan radius (tilt pivot), m")
+    l2: float | None = Field(None, gt=0, description="tilt rod length, m")
+    q0: list[float] | None = Field(None, min_length=2, max_length=2, description="initial joint angles, rad; default q_d(0)")
+
+    def overrides(self) -> dict[str, object]:
+        return {k: v for k, v in self.model_dump(exclude={"model", "q0"}).items() if v is not None}
+
+
+class Trajectory(_Section):
+    """The desired trajectory."""
+
+    kind: Literal["paper"] = Field("paper", description="'paper': eq (42)")
+    start: Literal["smooth", "printed"] = Field(
+        "smooth", description="eq (42) envelope: 'smooth' 1 − e^{−0.6t³} (paper-notes reading) or 'printed' 1 + e^{−0.6t³}")
+
+
+class Encoder(_Section):
+    """Encoder emulation (defaults: pantilt_mj.encoder.EncoderConfig)."""
+
+    counts_per_rev: int | None = Field(None, gt=0, description="counts per revolution (default 16384)")
+    noise_counts: float | None = Field(None, ge=0, description="std of additive Gaussian noise, counts (default 0)")
+    latency_samples: int | None = Field(None, ge=0, description="delay, control ticks (default 0)")
+
+
+class Observer(_Section):
+    """Cascaded high-gain observer, eq (1)-(4) (defaults: pantilt_mj.observer.ObserverConfig)."""
+
+    beta1: float | None = Field(None, gt=0, description="eq (2)")
+    beta2: float | None = Field(None, gt=0, description="eq (2)")
+    beta3: float | None = Field(None, gt=0, description="eq (4)")
+    beta4: float | None = Field(None, gt=0, description="eq (4)")
+    eps1: float | None = Field(None, gt=0, description="eq (2), s")
+    eps2: float | None = Field(None, gt=0, description="eq (4), s")
+
+
+class Controller(_Section):
+    """The hybrid law (eq 14, 20-25). Gains are diagonal entries; defaults eq (43)-(44)."""
+
+    Gamma1: list[float] | None = Field(None, description="eq (14), 1/s (default 20, 14)")
+    Gamma2: list[float] | None = Field(None, description="eq (14), 1/s² (default 20, 20)")
+    Lambda: list[float] | None = Field(None, description="eq (21), N·m·s/rad (default 40, 12)")
+    K1: list[float] | None = Field(None, description="eq (22), N·m·s/rad (default 30, 10)")
+    K2: list[float] | None = Field(None, description="eq (22), N·m·s²/rad (default 0.01, 0.01)")
+    Upsilon: list[float] | None = Field(None, description="eq (24), J entries then Fs entries (default 20 ×4)")
+    kappa: float | None = Field(None, ge=0, description="eq (21) (default 1e4)")
+    delta0: float | None = Field(None, ge=0, description="δ(s) = δ0 + δ1 s of eq (21) (default 0.01)")
+    delta1: float | None = Field(None, ge=0, description="(default 0.01)")
+    regressor: Literal["measured", "desired"] | None = Field(
+        None, description="W from the observer's estimates (eq 23, default) or from q̇_d, q̈_d")
+    anti_windup: bool | None = Field(None, description="freeze integral, learning and adaptation while saturated (default true)")
+    phi0: list[float] | None = Field(None, min_length=4, max_length=4, description="initial Φ̂ = [J1, J2, Fs1, Fs2]")
+    alpha: Literal["auto"] | Annotated[list[float], Field(min_length=2, max_length=2)] = Field(
+        "auto", description="eq (18) bounds, N·m; 'auto' derives them from the plant (pantilt_mj.dynamics.alpha_bounds)")
+    alpha_margin: float = Field(1.5, ge=1, description="margin over max|ϑ| for alpha = 'auto'")
+    period: Literal["trajectory"] | Annotated[float, Field(gt=0)] = Field(
+        "trajectory", description="the controller's T, s; 'trajectory' uses the trajectory's period")
+
+    @field_validator("Gamma1", "Gamma2", "Lambda", "K1", "K2", "Upsilon")
+    @classmethod
+    def _nonneg(cls, v: list[float] | None) -> list[float] | None:
+        if v is not None and any(x < 0 for x in v):
+            raise ValueError("gains must be non-negative")
+        return v
+
+    def law_kwargs(self) -> dict[str, object]:
+        keep = ("Gamma1", "Gamma2", "Lambda", "K1", "K2", "Upsilon", "kappa", "delta0", "delta1",
+                "regressor", "anti_windup", "phi0")
+        return {k: getattr(self, k) for k in keep if getattr(self, k) is not None}
+
+
+class Variant(_Section):
+    """One controller variant to run; ``controller`` overrides the scenario's [controller] keys."""
+
+    afb: bool = Field(description="acceleration feedback (the paper's law) or not (its comparison)")
+    label: str = Field("", description="name in tables and plots")
+    controller: Controller | None = Field(None, description="overrides of [controller] for this variant")
+
+
+class Check(_Section):
+    """One expectation on compare.json: the value at ``metric`` lies in [min, max]."""
+
+    metric: str = Field(description="dotted path into compare.json, e.g. 'variants.afb.axes.pan.rms_e_deg' or 'ratios.pan.rms_e_deg'")
+    min: float | None = None
+    max: float | None = None
+    why: str = Field("", description="what the check protects")
+
+    @model_validator(mode="after")
+    def _bounds(self) -> "Check":
+        if self.min is None and self.max is None:
+            raise ValueError("needs min or max")
+        if self.min is not None and self.max is not None and self.min > self.max:
+            raise ValueError(f"min {self.min} > max {self.max}")
+        return self
+
+
+class Expect(_Section):
+    """What ``compare --check`` asserts, measured honestly on this plant."""
+
+    status: Literal["completed", "diverged"] = Field("completed", description="every variant's expected status")
+    checks: list[Check] = Field(default_factory=list)
+
+
+def _default_variants() -> dict[str, Variant]:
+    return {"afb": Variant(afb=True, label="with AFB"), "no_afb": Variant(afb=False, label="without AFB")}
+
+
+class Scenario(_Section):
+    """A whole scenario file."""
+
+    name: str = Field("", description="short name; default the file's stem")
+    description: str = Field("", description="what the experiment asks")
+    simulation: Simulation = Field(default_factory=Simulation)
+    plant: Plant = Field(default_factory=Plant)
+    trajectory: Trajectory = Field(default_factory=Trajectory)
+    encoder: Encoder = Field(default_factory=Encoder)
+    observer: Observer = Field(default_factory=Observer)
+    controller: Controller = Field(default_factory=Controller)
+    variants: dict[str, Variant] = Field(default_factory=_default_variants, min_length=1)
+    expect: Expect = Field(default_factory=Expect)
+
+    path: Path | None = Field(None, exclude=True, description="(set by the loader)")
+    text: str = Field("", exclude=True, description="(set by the loader)")
+
+    def model_path(self) -> Path | None:
+        if self.plant.model is None:
+            return None
+        base = self.path.parent if self.path else Path.cwd()
+        return (base / self.plant.model).resolve()
+
+    def controller_for(self, variant: str) -> Controller:
+        """[controller] with the variant's overrides merged in."""
+        v = self.variants[variant]
+        if v.controller is None:
+            return self.controller
+        merged = self.controller.model_dump()
+        merged.update({k: x for k, x in v.controller.model_dump(exclude_unset=True).items()})
+        return Controller(**merged)
+
+
+def _format(err: ValidationError) -> str:
+    e = err.errors()[0]
+    loc = ".".join(str(x) for x in e["loc"] if not str(x).startswith(("list[", "dict[", "function-")))
+    msg = e["msg"].removeprefix("Value error, ")
+    got = e.get("input")
+    if e["type"] == "missing":
+        return f"{loc}: required key missing"
+    if e["type"] == "extra_forbidden":
+        return f"{loc}: unknown key"
+    return f"{loc}: {msg}, got {got!r}"
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario file, including its plant overrides."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ScenarioError(f"{path}: scenario file not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError(f"{path}: cannot read: {exc}") from None
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path}: TOML syntax error: {exc}") from None
+    try:
+        sc = Scenario(**raw)
+    except ValidationError as exc:
+        raise ScenarioError(f"{path}: {_format(exc)}") from None
+    sc.path, sc.text = path, text
+    if not sc.name:
+        sc.name = path.stem
+    for name in sc.variants:
+        try:
+            sc.controller_for(name)
+        except ValidationError as exc:
+            raise ScenarioError(f"{path}: variants.{name}.controller.{_format(exc)}") from None
+    mp = sc.model_path()
+    if mp is not None and not mp.is_file():
+        raise ScenarioError(f"{path}: plant.model: file not found, got {sc.plant.model!r}")
+    return sc
+
+
+def wrap(path: Path | None, exc: UserError) -> ScenarioError:
+    """A user error raised while building a scenario's objects, prefixed with the file name."""
+    msg = str(exc)
+    return ScenarioError(msg if msg.startswith(f"{path}:") else f"{path}: {msg}")
