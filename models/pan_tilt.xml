@@ -62,7 +62,8 @@
   </worldbody>
 
   <!-- Torque limits: about twice the peak torque eq (42) needs on the nominal
-       plant (20.5 and 5.3 N m), the saturation against observer peaking. -->
+       plant from its smooth start on (20.5 and 5.3 N m), the saturation
+       against observer peaking. -->
   <actuator>
     <motor name="pan" joint="pan" gear="1" ctrlrange="-40 40"/>
     <motor name="tilt" joint="tilt" gear="1" ctrlrange="-10 10"/>

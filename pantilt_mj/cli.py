@@ -144,17 +144,10 @@ def format_tables(summary: dict, labels: dict[str, str]) -> str:
             p = summary["paper"][ax][key]
             cells = [("n/a" if v is None else f"{v:.3f}") for v in vals] + [f"{p['afb']:.2f}", f"{p['no_afb']:.2f}"]
             lines.append(f"  {text:<34}" + "".join(f"{c:>{w + 2}}" for c in cells))
-        if "no_afb" in names:
-            for n in names:
-                if n == "no_afb":
-                    continue
-                base = summary["variants"]["no_afb"]["axes"][ax]
-                mine = summary["variants"][n]["axes"][ax]
-                parts = []
-                for key, _ in crit:
-                    r = None if not base[key] or mine[key] is None else mine[key] / base[key]
-                    parts.append(f"{key} {('n/a' if r is None else f'{r:.2f}')} (paper {summary['paper'][ax][key]['ratio']:.2f})")
-                lines.append(f"  ratio {labels.get(n, n)} / without AFB: " + ", ".join(parts))
+        for n, per_axis in summary["ratios"].items():
+            parts = [f"{key} {'n/a' if per_axis[ax][key] is None else format(per_axis[ax][key], '.2f')}"
+                     f" (paper {summary['paper'][ax][key]['ratio']:.2f})" for key, _ in crit]
+            lines.append(f"  ratio {labels.get(n, n)} / without AFB: " + ", ".join(parts))
         lines.append("")
     return "\n".join(lines)
 

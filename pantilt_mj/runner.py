@@ -138,21 +138,29 @@ def _ratio(a: float | None, b: float | None) -> float | None:
     return a / b
 
 
-def compare_summary(sc: Scenario, runs: dict[str, VariantRun], afb: str = "afb", base: str = "no_afb") -> dict:
-    """compare.json: every variant's metrics, ratios afb/no_afb, and the paper's figures."""
+def compare_summary(sc: Scenario, runs: dict[str, VariantRun], base: str = "no_afb") -> dict:
+    """compare.json: every variant's metrics, each variant's ratios to ``base``, and the paper's figures.
+
+    ``ratios[variant][axis][criterion]`` = variant / base (below 1: the variant does better).
+    """
     out: dict[str, object] = {
         "scenario": sc.name,
         "variants": {k: {kk: vv for kk, vv in r.metrics.items() if kk != "timing"} for k, r in runs.items()},
         "paper": {ax: {c: {"afb": a, "no_afb": b, "ratio": a / b} for c, (a, b) in crit.items()}
                   for ax, crit in PAPER_TABLES.items()},
+        "ratios": {},
     }
-    if afb in runs and base in runs:
-        ratios = {}
-        for ax in PAPER_TABLES:
-            ra, rb = runs[afb].metrics["axes"][ax], runs[base].metrics["axes"][ax]
-            ratios[ax] = {c: _ratio(ra[c], rb[c]) for c in PAPER_TABLES[ax]}
-            ratios[ax]["last_period_rms_e_deg"] = _ratio(ra["last_period"]["rms_e_deg"], rb["last_period"]["rms_e_deg"])
-        out["ratios"] = ratios
+    if base in runs:
+        for name, r in runs.items():
+            if name == base:
+                continue
+            per_axis = {}
+            for ax in PAPER_TABLES:
+                ra, rb = r.metrics["axes"][ax], runs[base].metrics["axes"][ax]
+                per_axis[ax] = {c: _ratio(ra[c], rb[c]) for c in PAPER_TABLES[ax]}
+                per_axis[ax]["last_period_rms_e_deg"] = _ratio(ra["last_period"]["rms_e_deg"],
+                                                               rb["last_period"]["rms_e_deg"])
+            out["ratios"][name] = per_axis
     out["timing"] = {k: r.metrics["timing"] for k, r in runs.items()}
     return out
 
