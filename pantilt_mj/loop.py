@@ -151,7 +151,9 @@ class ClosedLoop:
     ``desired``: shape (K, 3, n), q_d, q̇_d, q̈_d at every tick k·control_dt
     (K ticks = the run). ``disturbance``: (K, n) external torque (N·m) held
     over each tick, applied through ``qfrc_applied``. ``actions``: scenario
-    events applied at their tick, before the tick runs.
+    events applied at their tick, before the tick runs (pantilt_mj.events).
+    ``noise_always``: pre-draw encoder noise even when the configured noise
+    is 0 (an event raises it at runtime).
     """
 
     model: mujoco.MjModel
@@ -162,6 +164,7 @@ class ClosedLoop:
     control_dt: float
     disturbance: np.ndarray | None = None
     actions: Sequence[Action] = ()
+    noise_always: bool = False
     chunk_seconds: float = 0.1
     on_chunk: Callable[[Record, int, int], None] | None = None
     data: mujoco.MjData = field(init=False, repr=False)
@@ -186,7 +189,7 @@ class ClosedLoop:
         self.data = mujoco.MjData(m)
         if self.disturbance is None:
             self.disturbance = np.zeros((self.ticks, self.n))
-        self.noise = self.encoder.draw_noise(self.ticks)
+        self.noise = self.encoder.draw_noise(self.ticks, always=self.noise_always)
         self.record = Record(n=self.n, capacity=self.ticks)
         self._work = np.zeros((3, self.n))
         self._est = np.zeros((3, self.n))

@@ -18,6 +18,7 @@ from . import __version__
 from .dynamics import alpha_bounds
 from .encoder import Encoder, EncoderConfig
 from .errors import UserError
+from .events import compile_events, event_records, needs_noise
 from .hybrid import HybridLaw, LawConfig, gain_check
 from .loop import ClosedLoop, RunResult
 from .metrics import compute_metrics
@@ -27,7 +28,8 @@ from .record import Record
 from .scenario import Scenario, wrap
 from .trajectory import PaperTrajectory
 
-__all__ = ["VariantRun", "build_loop", "run_variant", "compare_summary", "evaluate_checks", "PAPER_TABLES"]
+__all__ = ["VariantRun", "RunInterrupted", "build_loop", "run_variant", "finish_variant", "compare_summary",
+           "evaluate_checks", "PAPER_TABLES"]
 
 # Tables 1-2 of the paper: (with AFB, without AFB) per axis and criterion.
 PAPER_TABLES: dict[str, dict[str, tuple[float, float]]] = {
@@ -84,8 +86,10 @@ def build_loop(sc: Scenario, variant: str, seed: int | None = None, duration: fl
         seed = sc.simulation.seed if seed is None else seed
         enc = Encoder(EncoderConfig(**enc_kw), n=2, seed=seed)
         obs = CascadedHGO(ObserverConfig(**obs_kw), n=2, dt=dt)
+        actions, dist = compile_events(sc.events, model, law, enc, ticks, dt, seed, traj.period)
         loop = ClosedLoop(model=model, encoder=enc, observer=obs, law=law, desired=desired,
-                          control_dt=dt, on_chunk=on_chunk)
+                          control_dt=dt, on_chunk=on_chunk, disturbance=dist, actions=actions,
+                          noise_always=needs_noise(sc.events))
     except UserError as exc:
         raise wrap(sc.path, exc) from None
     loop.true_params = true
@@ -101,11 +105,22 @@ def run_variant(sc: Scenario, variant: str, seed: int | None = None, duration: f
     q0 = None if sc.plant.q0 is None else np.asarray(sc.plant.q0)
     t0 = time.perf_counter()
     try:
-        result = loop.run(q0)
-    finally:
-        wall = time.perf_counter() - t0
-        loop.wall_s = wall
+        loop.run(q0)
+    except KeyboardInterrupt:
+        wall = loop.wall_s = time.perf_counter() - t0
+        if getattr(loop, "result", None) is None:
+            raise
+        raise RunInterrupted(finish_variant(sc, variant, seed, loop, loop.result, wall)) from None
+    wall = loop.wall_s = time.perf_counter() - t0
     return finish_variant(sc, variant, seed, loop, loop.result, wall)
+
+
+class RunInterrupted(KeyboardInterrupt):
+    """Ctrl-C during a run; ``partial`` is the run up to that point (status "interrupted")."""
+
+    def __init__(self, partial: VariantRun) -> None:
+        super().__init__("interrupted by the user")
+        self.partial = partial
 
 
 def finish_variant(sc: Scenario, variant: str, seed: int, loop: ClosedLoop, result: RunResult,
@@ -126,6 +141,7 @@ def finish_variant(sc: Scenario, variant: str, seed: int, loop: ClosedLoop, resu
         **m,
         "alpha": loop.law.gains[5].tolist(),
         "gain_check_33": gain_check(loop.law.config).to_dict(),
+        "events": event_records(sc),
         "version": __version__,
         "timing": {"wall_s": wall, "sim_per_wall": (m["t_end"] or 0.0) / wall if wall > 0 else None},
     }

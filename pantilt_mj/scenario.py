@@ -17,6 +17,7 @@ from typing import Annotated, Literal, Union
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from .errors import ScenarioError, UserError
+from .events import EVENT_KINDS, Event, timeline_problem
 
 __all__ = ["Scenario", "load_scenario", "Variant", "Check"]
 
@@ -167,6 +168,8 @@ class Scenario(_Section):
     controller: Controller = Field(default_factory=Controller)
     variants: dict[str, Variant] = Field(default_factory=_default_variants, min_length=1)
     expect: Expect = Field(default_factory=Expect)
+    events: list[Event] = Field(default_factory=list, description="[[events]]: plant changes, torque disturbances, "
+                                "sensor and actuator faults on the run's timeline (pantilt_mj.events)")
 
     path: Path | None = Field(None, exclude=True, description="(set by the loader)")
     text: str = Field("", exclude=True, description="(set by the loader)")
@@ -186,16 +189,35 @@ class Scenario(_Section):
         merged.update({k: x for k, x in v.controller.model_dump(exclude_unset=True).items()})
         return Controller(**merged)
 
+    @model_validator(mode="after")
+    def _timeline(self) -> "Scenario":
+        problem = timeline_problem(self.events, self.simulation.duration, self.simulation.control_rate)
+        if problem:
+            raise ValueError(f"@{problem}")
+        return self
+
 
 def _format(err: ValidationError) -> str:
     e = err.errors()[0]
-    loc = ".".join(str(x) for x in e["loc"] if not str(x).startswith(("list[", "dict[", "function-")))
+    parts = [str(x) for x in e["loc"] if not str(x).startswith(("list[", "dict[", "function-"))]
+    if len(parts) >= 3 and parts[0] == "events" and parts[2] in EVENT_KINDS:
+        del parts[2]  # the discriminated union's tag
+    loc = ".".join(parts)
     msg = e["msg"].removeprefix("Value error, ")
     got = e.get("input")
     if e["type"] == "missing":
         return f"{loc}: required key missing"
     if e["type"] == "extra_forbidden":
         return f"{loc}: unknown key"
+    if e["type"] == "union_tag_not_found":
+        return f"{loc}.kind: required key missing (one of {', '.join(EVENT_KINDS)})"
+    if e["type"] == "union_tag_invalid":
+        return f"{loc}.kind: unknown event kind (known: {', '.join(EVENT_KINDS)}), got {e['ctx']['tag']!r}"
+    if msg.startswith("@"):  # a validator that names its key (pantilt_mj.events.located)
+        key, _, text = msg[1:].partition(": ")
+        return f"{loc + '.' if loc else ''}{key}: {text}"
+    if isinstance(got, dict):
+        return f"{loc}: {msg}"
     return f"{loc}: {msg}, got {got!r}"
 
 
