@@ -12,7 +12,7 @@ import json
 import os
 import sys
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -119,7 +119,12 @@ def cmd_run(args: argparse.Namespace) -> int:
     _prepare_out([out / "metrics.json"], args.force)
     try:
         vr = run_variant(sc, variant, seed=args.seed, duration=args.duration)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
+        partial = getattr(exc, "partial", None)  # runner.RunInterrupted: the run up to Ctrl-C
+        if partial is not None:
+            write_json(out / "metrics.json", partial.metrics)
+            print(f"{sc.name} [{variant}]: interrupted at t = {partial.metrics['t_end']:.3f} s; "
+                  f"wrote {out / 'metrics.json'}", file=sys.stderr)
         print("interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     write_json(out / "metrics.json", vr.metrics)
@@ -152,57 +157,234 @@ def format_tables(summary: dict, labels: dict[str, str]) -> str:
     return "\n".join(lines)
 
 
+class _Progress:
+    """A tqdm bar over simulated seconds on stderr (off when stderr is not a TTY, or with --no-progress)."""
+
+    def __init__(self, total: float, enabled: bool) -> None:
+        self.bar = None
+        if enabled:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=round(total, 3), unit="sim s", file=sys.stderr, dynamic_ncols=True,
+                            bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} sim s [{elapsed}<{remaining}]{postfix}")
+        self.done = 0.0
+
+    def start(self, what: str, dt: float) -> "Callable[[object, int, int], None] | None":
+        """The on_chunk callback of one run (None without a bar)."""
+        if self.bar is None:
+            return None
+        self.bar.set_postfix_str(what)
+        self._dt = dt
+
+        def on_chunk(record: object, a: int, b: int) -> None:
+            self.bar.update((b - a) * self._dt)
+        return on_chunk
+
+    def finish(self, seconds: float) -> None:
+        """One run is over: the bar moves to where it would have been had it run its whole length."""
+        self.done += seconds
+        if self.bar is not None:
+            self.bar.n = round(self.done, 3)
+            self.bar.refresh()
+
+    def say(self, text: str, err: bool = False) -> None:
+        f = sys.stderr if err else sys.stdout
+        if self.bar is None:
+            print(text, file=f)
+        else:
+            self.bar.write(text, file=f)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
+
+
+_ROB_COLS = [("pan", "worst_e_deg", "pan worst |e|°"), ("pan", "rms_e_deg", "pan RMS e°"), ("pan", "rms_tau", "pan RMS τ"),
+             ("tilt", "worst_e_deg", "tilt worst |e|°"), ("tilt", "rms_e_deg", "tilt RMS e°"),
+             ("tilt", "rms_tau", "tilt RMS τ")]
+
+
+def robustness_entry(sc: object, summary: dict, interrupted: bool = False) -> dict:
+    """One scenario's row group of the robustness table (JSON-ready): every variant, and AFB / no AFB."""
+    variants = {}
+    for name, m in summary["variants"].items():
+        variants[name] = {
+            "label": m["label"], "afb": m["afb"], "status": m["status"], "t_end": m["t_end"], "reason": m["reason"],
+            **{f"{ax}_{c}": m["axes"][ax][c] for ax, c, _ in _ROB_COLS},
+        }
+    ratio = None
+    a, b = variants.get("afb"), variants.get("no_afb")
+    if a and b and a["status"] == b["status"] == "completed":
+        ratio = {f"{ax}_{c}": (None if a[f"{ax}_{c}"] is None or not b[f"{ax}_{c}"] else a[f"{ax}_{c}"] / b[f"{ax}_{c}"])
+                 for ax, c, _ in _ROB_COLS}
+    checks = summary.get("checks")
+    return {
+        "scenario": sc.name, "file": str(sc.path), "description": sc.description,  # type: ignore[attr-defined]
+        "expected_status": sc.expect.status, "events": len(sc.events),  # type: ignore[attr-defined]
+        "status": "interrupted" if interrupted else "finished",
+        "variants": variants, "ratio_afb_over_no_afb": ratio,
+        "checks_passed": None if checks is None else all(c["passed"] for c in checks),
+    }
+
+
+def format_robustness(entries: list[dict]) -> str:
+    """The robustness table: scenario × variant × (worst and RMS e per axis, RMS τ, status), with AFB / no AFB."""
+    def cell(v: object) -> str:
+        return "n/a" if v is None else f"{v:.3f}"
+
+    sw = max(8, *(len(e["scenario"]) for e in entries)) if entries else 8
+    vw = max(12, *(len(v) for e in entries for v in e["variants"])) if entries else 12
+    head = f"{'scenario':<{sw}}  {'variant':<{vw}}" + "".join(f"{h:>16}" for _, _, h in _ROB_COLS) + "  status"
+    lines = ["Robustness: worst-case |e| and RMS e (deg, true error q_d − q), RMS τ (N·m), per axis; "
+             "ratio = with AFB / without AFB (below 1: AFB better)", head, "-" * len(head)]
+    for e in entries:
+        first = True
+        for name, v in e["variants"].items():
+            st = v["status"]
+            if st != "completed":
+                st += f" at {v['t_end']:.3f} s" + (f" ({v['reason']})" if v["reason"] else "")
+            if st.startswith("diverged") and e["expected_status"] == "diverged":
+                st += ", as expected"
+            lines.append(f"{e['scenario'] if first else '':<{sw}}  {name:<{vw}}"
+                         + "".join(f"{cell(v[f'{ax}_{c}']):>16}" for ax, c, _ in _ROB_COLS) + f"  {st}")
+            first = False
+        r = e["ratio_afb_over_no_afb"]
+        if r is not None:
+            lines.append(f"{'':<{sw}}  {'ratio':<{vw}}" + "".join(f"{cell(r[f'{ax}_{c}']):>16}" for ax, c, _ in _ROB_COLS))
+        elif "afb" in e["variants"] and "no_afb" in e["variants"]:
+            lines.append(f"{'':<{sw}}  {'ratio':<{vw}}" + f"{'n/a (a run did not complete)':>32}")
+    return "\n".join(lines)
+
+
+def write_robustness(folder: Path, entries: list[dict]) -> list[Path]:
+    """robustness.json (the entries) and robustness.csv (one row per scenario and variant, plus ratio rows)."""
+    import csv
+    import io
+
+    keys = [f"{ax}_{c}" for ax, c, _ in _ROB_COLS]
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["scenario", "variant", "label", "afb", "status", "t_end", "reason", *keys])
+    for e in entries:
+        for name, v in e["variants"].items():
+            w.writerow([e["scenario"], name, v["label"], v["afb"], v["status"], v["t_end"], v["reason"],
+                        *("" if v[k] is None else v[k] for k in keys)])
+        r = e["ratio_afb_over_no_afb"]
+        if r is not None:
+            w.writerow([e["scenario"], "afb/no_afb", "ratio with AFB / without AFB", "", "", "", "",
+                        *("" if r[k] is None else r[k] for k in keys)])
+    js, cs = folder / "robustness.json", folder / "robustness.csv"
+    write_json(js, {"columns": {k: h for k, (_, _, h) in zip(keys, _ROB_COLS)}, "scenarios": entries})
+    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".robustness.csv.", suffix=".tmp")
+    with os.fdopen(fd, "w") as f:
+        f.write(buf.getvalue())
+    os.replace(tmp, cs)
+    return [cs, js]
+
+
+def _print_scenario(sc: object, summary: dict, runs: dict, out: Path) -> None:
+    """The single-scenario report: Tables 1-2, learning curves, estimates."""
+    labels = {k: (v.label or k) for k, v in sc.variants.items()}  # type: ignore[attr-defined]
+    print(f"\n{sc.name}: {sc.description}\n" if sc.description else f"\n{sc.name}\n")  # type: ignore[attr-defined]
+    print(format_tables(summary, labels))
+    for name, r in runs.items():
+        lc = ", ".join(f"{x:.3f}" for x in r.metrics["axes"]["pan"]["rms_e_deg_per_period"])
+        lt = ", ".join(f"{x:.3f}" for x in r.metrics["axes"]["tilt"]["rms_e_deg_per_period"])
+        print(f"learning curve {labels[name]}: RMS e per period (deg) pan [{lc}]  tilt [{lt}]")
+    for name, r in runs.items():
+        ax = r.metrics["axes"]
+        j = " ".join(f"{a}: J^ {ax[a]['J_hat'] if ax[a]['J_hat'] is None else round(ax[a]['J_hat'], 3)}"
+                     f" (true {ax[a]['J_true']:g}), Fs^ {ax[a]['Fs_hat']:.3f} (true {ax[a]['Fs_true']:g})"
+                     for a in ax)
+        print(f"estimates {labels[name]}: {j}")
+    print(f"wrote {out / 'compare.json'}")
+
+
 def cmd_compare(args: argparse.Namespace) -> int:
     from .runner import compare_summary, evaluate_checks, run_variant
     from .scenario import load_scenario
 
     scenarios = [load_scenario(p) for p in args.scenario]  # validate every file before running any
-    outs = {id(sc): _out_dir(args, sc.name) if len(scenarios) == 1 else (Path(args.out or "runs") / sc.name)
+    multi = len(scenarios) > 1
+    outs = {id(sc): _out_dir(args, sc.name) if not multi else (Path(args.out or "runs") / sc.name)
             for sc in scenarios}
     names = [sc.name for sc in scenarios]
     if len(set(names)) != len(names):
         raise UserError(f"scenario names must be unique in one compare, got {names}")
-    _prepare_out([outs[id(sc)] / "compare.json" for sc in scenarios], args.force)
+    if args.duration is not None and not args.duration > 0:
+        raise UserError(f"--duration: must be positive, got {args.duration}")
+    top = Path(args.out or "runs")
+    rob_files = [top / "robustness.csv", top / "robustness.json"] if multi else []
+    _prepare_out([outs[id(sc)] / "compare.json" for sc in scenarios] + rob_files, args.force)
+    length = {id(sc): args.duration or sc.simulation.duration for sc in scenarios}
+    progress = _Progress(sum(length[id(sc)] * len(sc.variants) for sc in scenarios),
+                         enabled=not args.no_progress and sys.stderr.isatty())
+    entries: list[dict] = []
     code = 0
-    for sc in scenarios:
-        out = outs[id(sc)]
-        runs = {}
-        try:
-            for v in sc.variants:
-                vr = run_variant(sc, v, seed=args.seed, duration=args.duration)
-                runs[v] = vr
-                write_json(out / v / "metrics.json", vr.metrics)
-                _print_status(sc.name, v, vr.metrics)
-        except KeyboardInterrupt:
-            print("interrupted", file=sys.stderr)
-            return EXIT_INTERRUPTED
-        summary = compare_summary(sc, runs)
-        checks = evaluate_checks(sc, summary)
-        summary["checks"] = [{"metric": m, "passed": ok, "detail": d} for m, ok, d in checks]
-        write_json(out / "compare.json", summary)
-        labels = {k: (v.label or k) for k, v in sc.variants.items()}
-        print(f"\n{sc.name}: {sc.description}\n" if sc.description else f"\n{sc.name}\n")
-        print(format_tables(summary, labels))
-        for name, r in runs.items():
-            lc = ", ".join(f"{x:.3f}" for x in r.metrics["axes"]["pan"]["rms_e_deg_per_period"])
-            lt = ", ".join(f"{x:.3f}" for x in r.metrics["axes"]["tilt"]["rms_e_deg_per_period"])
-            print(f"learning curve {labels[name]}: RMS e per period (deg) pan [{lc}]  tilt [{lt}]")
-        for name, r in runs.items():
-            ax = r.metrics["axes"]
-            j = " ".join(f"{a}: J^ {ax[a]['J_hat'] if ax[a]['J_hat'] is None else round(ax[a]['J_hat'], 3)}"
-                         f" (true {ax[a]['J_true']:g}), Fs^ {ax[a]['Fs_hat']:.3f} (true {ax[a]['Fs_true']:g})"
-                         for a in ax)
-            print(f"estimates {labels[name]}: {j}")
-        print(f"wrote {out / 'compare.json'}")
-        if any(r.metrics["status"] == "diverged" for r in runs.values()) and sc.expect.status != "diverged":
-            code = max(code, EXIT_DIVERGED)
-        if args.check:
-            failed = [(m, d) for m, ok, d in checks if not ok]
-            for m, ok, d in checks:
-                print(f"  check {'ok  ' if ok else 'FAIL'} {m}: {d}")
-            if failed:
-                print(f"{sc.name}: {len(failed)} expectation(s) do not hold", file=sys.stderr)
-                code = code or EXIT_CHECK
+    try:
+        for sc in scenarios:
+            out = outs[id(sc)]
+            runs = {}
+            dt = 1.0 / sc.simulation.control_rate
+            try:
+                for v in sc.variants:
+                    on_chunk = progress.start(f"{sc.name} [{v}]", dt)
+                    vr = run_variant(sc, v, seed=args.seed, duration=args.duration, on_chunk=on_chunk)
+                    progress.finish(length[id(sc)])
+                    runs[v] = vr
+                    write_json(out / v / "metrics.json", vr.metrics)
+                    if not multi or vr.metrics["status"] != "completed":
+                        st = vr.metrics["status"]
+                        extra = f" at t = {vr.metrics['t_end']:.3f} s: {vr.metrics['reason']}" if st != "completed" else ""
+                        progress.say(f"{sc.name} [{v}]: {st}{extra}", err=st != "completed")
+            except KeyboardInterrupt as exc:
+                partial = getattr(exc, "partial", None)
+                progress.close()
+                if partial is not None:
+                    runs[partial.variant] = partial
+                    write_json(out / partial.variant / "metrics.json", partial.metrics)
+                    print(f"{sc.name} [{partial.variant}]: interrupted at t = {partial.metrics['t_end']:.3f} s; "
+                          f"wrote {out / partial.variant / 'metrics.json'}", file=sys.stderr)
+                if runs:
+                    summary = compare_summary(sc, runs)
+                    summary["status"] = "interrupted"
+                    write_json(out / "compare.json", summary)
+                    entries.append(robustness_entry(sc, summary, interrupted=True))
+                if multi and entries:
+                    write_robustness(top, entries)
+                print("interrupted", file=sys.stderr)
+                return EXIT_INTERRUPTED
+            summary = compare_summary(sc, runs)
+            checks = evaluate_checks(sc, summary)
+            summary["checks"] = [{"metric": m, "passed": ok, "detail": d} for m, ok, d in checks]
+            write_json(out / "compare.json", summary)
+            if multi:
+                entries.append(robustness_entry(sc, summary))
+            else:
+                progress.close()
+                _print_scenario(sc, summary, runs, out)
+            if any(r.metrics["status"] == "diverged" for r in runs.values()) and sc.expect.status != "diverged":
+                code = max(code, EXIT_DIVERGED)
+            if args.check:
+                failed = [(m, d) for m, ok, d in checks if not ok]
+                for m, ok, d in checks:
+                    if not multi:
+                        print(f"  check {'ok  ' if ok else 'FAIL'} {m}: {d}")
+                    elif not ok:
+                        progress.say(f"  check FAIL {sc.name}: {m}: {d}")
+                if failed:
+                    progress.say(f"{sc.name}: {len(failed)} expectation(s) do not hold", err=True)
+                    code = code or EXIT_CHECK
+                elif multi:
+                    progress.say(f"{sc.name}: all {len(checks)} expectation(s) hold")
+    finally:
+        progress.close()
+    if multi:
+        print()
+        print(format_robustness(entries))
+        for f in write_robustness(top, entries):
+            print(f"wrote {f}")
     return code
 
 
@@ -264,6 +446,7 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("compare", help="run every variant and print Tables 1-2")
     s.add_argument("scenario", nargs="+")
     s.add_argument("--check", action="store_true", help="exit 1 when the scenario's [expect] does not hold")
+    s.add_argument("--no-progress", action="store_true", help="no progress bar (it is off anyway when stderr is not a TTY)")
     run_flags(s)
     s.set_defaults(func=cmd_compare)
 
