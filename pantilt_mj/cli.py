@@ -34,6 +34,7 @@ def write_json(path: Path, obj: object) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
+        os.fchmod(fd, 0o644)
         with os.fdopen(fd, "w") as f:
             json.dump(obj, f, indent=2, allow_nan=False)
             f.write("\n")
@@ -107,6 +108,56 @@ def _print_status(name: str, variant: str, metrics: dict) -> None:
     print(f"{name} [{variant}]: {st}{extra}", file=sys.stderr if st != "completed" else sys.stdout)
 
 
+def _recorder(args: argparse.Namespace, sc, path: Path, roots: list[str], variant: str | None):  # noqa: ANN001
+    """A Rerun recorder for ``path`` (None with --no-record). Built before the run, so bad paths fail first."""
+    if args.no_record:
+        return None
+    import numpy as _np
+
+    from .plant import load_model, read_params
+    from .recording import Recorder
+    from .scenario import wrap
+
+    try:
+        model = load_model(sc.model_path(), sc.plant.overrides())
+    except UserError as exc:
+        raise wrap(sc.path, exc) from None
+    true = read_params(model)
+    live = getattr(args, "live", False)
+    connect = getattr(args, "connect", None)
+    meta = {"scenario": sc.name, "scenario_file": str(sc.path), "scenario_text": sc.text,
+            "variant": variant or ",".join(roots),
+            "seed": sc.simulation.seed if args.seed is None else args.seed}
+    return Recorder(path, model, roots=roots, meta=meta,
+                    true_params={"J": _np.asarray(true.J), "Fs": _np.asarray(true.Fs)},
+                    spawn=live, connect=connect, force=args.force,
+                    chunk_seconds=0.1 if (live or connect) else 2.0)
+
+
+def _chain(*callbacks):  # noqa: ANN001, ANN202 - on_chunk(record, start, stop) callbacks
+    cbs = [c for c in callbacks if c is not None]
+    if not cbs:
+        return None
+
+    def on_chunk(record, start, stop):  # noqa: ANN001, ANN202
+        for c in cbs:
+            c(record, start, stop)
+    return on_chunk
+
+
+def _log_to(rec, root: str):  # noqa: ANN001, ANN202
+    return None if rec is None else (lambda record, a, b: rec.log_chunk(root, record, a, b))
+
+
+def _log_events(rec, root: str, vr) -> None:  # noqa: ANN001
+    """The scenario's events on the recording's timeline, under ``root``."""
+    if rec is None:
+        return
+    from .events import event_spans
+
+    rec.log_events(root, event_spans(vr.scenario))
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from .runner import finish_variant, run_variant
     from .scenario import load_scenario
@@ -116,20 +167,31 @@ def cmd_run(args: argparse.Namespace) -> int:
     if variant not in sc.variants:
         raise UserError(f"--variant: {variant!r} is not in {sc.path} (has {', '.join(sc.variants)})")
     out = _out_dir(args, sc.name) / variant
-    _prepare_out([out / "metrics.json"], args.force)
+    _prepare_out([out / "metrics.json"] + ([] if args.no_record else [out / "run.rrd"]), args.force)
+    rec = _recorder(args, sc, out / "run.rrd", ["run"], variant)
     try:
-        vr = run_variant(sc, variant, seed=args.seed, duration=args.duration)
-    except KeyboardInterrupt as exc:
-        partial = getattr(exc, "partial", None)  # runner.RunInterrupted: the run up to Ctrl-C
-        if partial is not None:
-            write_json(out / "metrics.json", partial.metrics)
-            print(f"{sc.name} [{variant}]: interrupted at t = {partial.metrics['t_end']:.3f} s; "
-                  f"wrote {out / 'metrics.json'}", file=sys.stderr)
-        print("interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
-    write_json(out / "metrics.json", vr.metrics)
+        try:
+            vr = run_variant(sc, variant, seed=args.seed, duration=args.duration, on_chunk=_log_to(rec, "run"))
+        except KeyboardInterrupt as exc:
+            partial = getattr(exc, "partial", None)  # runner.RunInterrupted: the run up to Ctrl-C
+            if partial is not None:
+                write_json(out / "metrics.json", partial.metrics)
+                _log_events(rec, "run", partial)
+                if rec is not None:
+                    rec.finish(partial.metrics)
+                print(f"{sc.name} [{variant}]: interrupted at t = {partial.metrics['t_end']:.3f} s; "
+                      f"wrote {out / 'metrics.json'}", file=sys.stderr)
+            print("interrupted", file=sys.stderr)
+            return EXIT_INTERRUPTED
+        write_json(out / "metrics.json", vr.metrics)
+        _log_events(rec, "run", vr)
+        if rec is not None:
+            rec.finish(vr.metrics)
+    finally:
+        if rec is not None:
+            rec.close()
     _print_status(sc.name, variant, vr.metrics)
-    print(f"wrote {out / 'metrics.json'}")
+    print(f"wrote {out / 'metrics.json'}" + ("" if rec is None else f" and {out / 'run.rrd'}"))
     return _exit_for(vr.metrics["status"])
 
 
@@ -211,7 +273,8 @@ def robustness_entry(sc: object, summary: dict, interrupted: bool = False) -> di
     for name, m in summary["variants"].items():
         variants[name] = {
             "label": m["label"], "afb": m["afb"], "status": m["status"], "t_end": m["t_end"], "reason": m["reason"],
-            **{f"{ax}_{c}": m["axes"][ax][c] for ax, c, _ in _ROB_COLS},
+            **{f"{ax}_{c}": m["from_first_event"]["axes"][ax][c] for ax, c, _ in _ROB_COLS},
+            **{f"whole_{ax}_{c}": m["axes"][ax][c] for ax, c, _ in _ROB_COLS},
         }
     ratio = None
     a, b = variants.get("afb"), variants.get("no_afb")
@@ -222,6 +285,7 @@ def robustness_entry(sc: object, summary: dict, interrupted: bool = False) -> di
     return {
         "scenario": sc.name, "file": str(sc.path), "description": sc.description,  # type: ignore[attr-defined]
         "expected_status": sc.expect.status, "events": len(sc.events),  # type: ignore[attr-defined]
+        "t_from": min((e.start for e in sc.events), default=0.0),  # type: ignore[attr-defined]
         "status": "interrupted" if interrupted else "finished",
         "variants": variants, "ratio_afb_over_no_afb": ratio,
         "checks_passed": None if checks is None else all(c["passed"] for c in checks),
@@ -233,27 +297,30 @@ def format_robustness(entries: list[dict]) -> str:
     def cell(v: object) -> str:
         return "n/a" if v is None else f"{v:.3f}"
 
-    sw = max(8, *(len(e["scenario"]) for e in entries)) if entries else 8
-    vw = max(12, *(len(v) for e in entries for v in e["variants"])) if entries else 12
-    head = f"{'scenario':<{sw}}  {'variant':<{vw}}" + "".join(f"{h:>16}" for _, _, h in _ROB_COLS) + "  status"
-    lines = ["Robustness: worst-case |e| and RMS e (deg, true error q_d − q), RMS τ (N·m), per axis; "
-             "ratio = with AFB / without AFB (below 1: AFB better)", head, "-" * len(head)]
+    sw = max([8] + [len(e["scenario"]) for e in entries])
+    vw = max([7] + [len(v) for e in entries for v in e["variants"]])
+    head = (f"{'scenario':<{sw}}  {'from s':>6}  {'variant':<{vw}}" + "".join(f"{h:>16}" for _, _, h in _ROB_COLS)
+            + "  status")
+    lines = ["Robustness: worst-case |e| and RMS e (deg, true error q_d − q) and RMS τ (N·m) per axis, from the "
+             "scenario's first event on ('from s'; 0 without events).",
+             "ratio = with AFB / without AFB (below 1: AFB better; n/a unless both runs completed).",
+             head, "-" * len(head)]
     for e in entries:
         first = True
         for name, v in e["variants"].items():
             st = v["status"]
             if st != "completed":
                 st += f" at {v['t_end']:.3f} s" + (f" ({v['reason']})" if v["reason"] else "")
-            if st.startswith("diverged") and e["expected_status"] == "diverged":
+            if v["status"] == e["expected_status"] == "diverged":
                 st += ", as expected"
-            lines.append(f"{e['scenario'] if first else '':<{sw}}  {name:<{vw}}"
-                         + "".join(f"{cell(v[f'{ax}_{c}']):>16}" for ax, c, _ in _ROB_COLS) + f"  {st}")
+            lead = f"{e['scenario']:<{sw}}  {e['t_from']:>6.2f}" if first else f"{'':<{sw}}  {'':>6}"
+            lines.append(f"{lead}  {name:<{vw}}" + "".join(f"{cell(v[f'{ax}_{c}']):>16}" for ax, c, _ in _ROB_COLS)
+                         + f"  {st}")
             first = False
-        r = e["ratio_afb_over_no_afb"]
-        if r is not None:
-            lines.append(f"{'':<{sw}}  {'ratio':<{vw}}" + "".join(f"{cell(r[f'{ax}_{c}']):>16}" for ax, c, _ in _ROB_COLS))
-        elif "afb" in e["variants"] and "no_afb" in e["variants"]:
-            lines.append(f"{'':<{sw}}  {'ratio':<{vw}}" + f"{'n/a (a run did not complete)':>32}")
+        if "afb" in e["variants"] and "no_afb" in e["variants"]:
+            r = e["ratio_afb_over_no_afb"] or {}
+            lines.append(f"{'':<{sw}}  {'':>6}  {'ratio':<{vw}}"
+                         + "".join(f"{cell(r.get(f'{ax}_{c}')):>16}" for ax, c, _ in _ROB_COLS))
     return "\n".join(lines)
 
 
@@ -263,19 +330,22 @@ def write_robustness(folder: Path, entries: list[dict]) -> list[Path]:
     import io
 
     keys = [f"{ax}_{c}" for ax, c, _ in _ROB_COLS]
+    whole = [f"whole_{k}" for k in keys]
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(["scenario", "variant", "label", "afb", "status", "t_end", "reason", *keys])
+    w.writerow(["scenario", "variant", "label", "afb", "status", "t_end", "reason", "t_from", *keys, *whole])
     for e in entries:
         for name, v in e["variants"].items():
-            w.writerow([e["scenario"], name, v["label"], v["afb"], v["status"], v["t_end"], v["reason"],
-                        *("" if v[k] is None else v[k] for k in keys)])
+            w.writerow([e["scenario"], name, v["label"], v["afb"], v["status"], v["t_end"], v["reason"], e["t_from"],
+                        *("" if v[k] is None else v[k] for k in keys + whole)])
         r = e["ratio_afb_over_no_afb"]
         if r is not None:
-            w.writerow([e["scenario"], "afb/no_afb", "ratio with AFB / without AFB", "", "", "", "",
-                        *("" if r[k] is None else r[k] for k in keys)])
+            w.writerow([e["scenario"], "afb/no_afb", "ratio with AFB / without AFB", "", "", "", "", e["t_from"],
+                        *("" if r[k] is None else r[k] for k in keys)] + [""] * len(whole))
     js, cs = folder / "robustness.json", folder / "robustness.csv"
-    write_json(js, {"columns": {k: h for k, (_, _, h) in zip(keys, _ROB_COLS)}, "scenarios": entries})
+    cols = {k: f"{h}, from t_from" for k, (_, _, h) in zip(keys, _ROB_COLS)}
+    cols.update({f"whole_{k}": f"{h}, whole run" for k, (_, _, h) in zip(keys, _ROB_COLS)})
+    write_json(js, {"columns": cols, "scenarios": entries})
     fd, tmp = tempfile.mkstemp(dir=folder, prefix=".robustness.csv.", suffix=".tmp")
     with os.fdopen(fd, "w") as f:
         f.write(buf.getvalue())
@@ -316,7 +386,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
         raise UserError(f"--duration: must be positive, got {args.duration}")
     top = Path(args.out or "runs")
     rob_files = [top / "robustness.csv", top / "robustness.json"] if multi else []
-    _prepare_out([outs[id(sc)] / "compare.json" for sc in scenarios] + rob_files, args.force)
+    rrds = [] if args.no_record else [outs[id(sc)] / "compare.rrd" for sc in scenarios]
+    _prepare_out([outs[id(sc)] / "compare.json" for sc in scenarios] + rob_files + rrds, args.force)
     length = {id(sc): args.duration or sc.simulation.duration for sc in scenarios}
     progress = _Progress(sum(length[id(sc)] * len(sc.variants) for sc in scenarios),
                          enabled=not args.no_progress and sys.stderr.isatty())
@@ -327,13 +398,15 @@ def cmd_compare(args: argparse.Namespace) -> int:
             out = outs[id(sc)]
             runs = {}
             dt = 1.0 / sc.simulation.control_rate
+            rec = _recorder(args, sc, out / "compare.rrd", list(sc.variants), None)
             try:
                 for v in sc.variants:
-                    on_chunk = progress.start(f"{sc.name} [{v}]", dt)
+                    on_chunk = _chain(progress.start(f"{sc.name} [{v}]", dt), _log_to(rec, v))
                     vr = run_variant(sc, v, seed=args.seed, duration=args.duration, on_chunk=on_chunk)
                     progress.finish(length[id(sc)])
                     runs[v] = vr
                     write_json(out / v / "metrics.json", vr.metrics)
+                    _log_events(rec, v, vr)
                     if not multi or vr.metrics["status"] != "completed":
                         st = vr.metrics["status"]
                         extra = f" at t = {vr.metrics['t_end']:.3f} s: {vr.metrics['reason']}" if st != "completed" else ""
@@ -344,12 +417,17 @@ def cmd_compare(args: argparse.Namespace) -> int:
                 if partial is not None:
                     runs[partial.variant] = partial
                     write_json(out / partial.variant / "metrics.json", partial.metrics)
+                    _log_events(rec, partial.variant, partial)
                     print(f"{sc.name} [{partial.variant}]: interrupted at t = {partial.metrics['t_end']:.3f} s; "
                           f"wrote {out / partial.variant / 'metrics.json'}", file=sys.stderr)
                 if runs:
                     summary = compare_summary(sc, runs)
                     summary["status"] = "interrupted"
                     write_json(out / "compare.json", summary)
+                    if rec is not None:
+                        rec.finish(summary)
+                if rec is not None:
+                    rec.close()
                     entries.append(robustness_entry(sc, summary, interrupted=True))
                 if multi and entries:
                     write_robustness(top, entries)
@@ -359,6 +437,9 @@ def cmd_compare(args: argparse.Namespace) -> int:
             checks = evaluate_checks(sc, summary)
             summary["checks"] = [{"metric": m, "passed": ok, "detail": d} for m, ok, d in checks]
             write_json(out / "compare.json", summary)
+            if rec is not None:
+                rec.finish(summary)
+                rec.close()
             if multi:
                 entries.append(robustness_entry(sc, summary))
             else:
@@ -386,6 +467,30 @@ def cmd_compare(args: argparse.Namespace) -> int:
         for f in write_robustness(top, entries):
             print(f"wrote {f}")
     return code
+
+
+def _existing_rrd(path: str) -> Path:
+    p = Path(path)
+    if not p.is_file():
+        raise UserError(f"{p}: recording not found")
+    if p.suffix != ".rrd":
+        raise UserError(f"{p}: not a Rerun recording (.rrd)")
+    return p
+
+
+def cmd_view(args: argparse.Namespace) -> int:
+    from .recording import view
+
+    view(_existing_rrd(args.path))
+    return 0
+
+
+def cmd_screenshot(args: argparse.Namespace) -> int:
+    from .recording import screenshot
+
+    views = screenshot(_existing_rrd(args.rrd), Path(args.png), width=args.width, height=args.height)
+    print(f"wrote {args.png} ({len(views)} views)")
+    return 0
 
 
 def cmd_gains(args: argparse.Namespace) -> int:
@@ -436,10 +541,13 @@ def build_parser() -> argparse.ArgumentParser:
         s.add_argument("--seed", type=int, help="override the scenario's seed")
         s.add_argument("--duration", type=float, help="override the run length, s")
         s.add_argument("--force", action="store_true", help="overwrite existing results")
+        s.add_argument("--no-record", action="store_true", help="do not write the Rerun recording")
 
     s = sub.add_parser("run", help="run one variant of a scenario")
     s.add_argument("scenario")
     s.add_argument("--variant", help="variant name (default: the scenario's first)")
+    s.add_argument("--live", action="store_true", help="spawn a Rerun viewer and stream while running (the file is still written)")
+    s.add_argument("--connect", metavar="URL", help="stream to a running Rerun viewer (gRPC URL) as well as the file")
     run_flags(s)
     s.set_defaults(func=cmd_run)
 
@@ -449,6 +557,17 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--no-progress", action="store_true", help="no progress bar (it is off anyway when stderr is not a TTY)")
     run_flags(s)
     s.set_defaults(func=cmd_compare)
+
+    s = sub.add_parser("view", help="open a recording in the Rerun viewer")
+    s.add_argument("path")
+    s.set_defaults(func=cmd_view)
+
+    s = sub.add_parser("screenshot", help="render a recording in the headless viewer and save a PNG")
+    s.add_argument("rrd")
+    s.add_argument("png")
+    s.add_argument("--width", type=int, default=1600)
+    s.add_argument("--height", type=int, default=900)
+    s.set_defaults(func=cmd_screenshot)
 
     s = sub.add_parser("gains", help="check the sufficient condition (33)")
     s.add_argument("scenario")

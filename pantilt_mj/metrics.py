@@ -17,7 +17,7 @@ import numpy as np
 from .plant import JOINTS
 from .record import Record
 
-__all__ = ["compute_metrics"]
+__all__ = ["compute_metrics", "window_metrics"]
 
 
 def _rms(x: np.ndarray) -> np.ndarray:
@@ -75,3 +75,19 @@ def compute_metrics(
             "saturation_fraction": _f(sat[j]),
         }
     return {"ticks": int(record.size), "t_end": _f(t[-1]) if len(t) else 0.0, "periods": full, "axes": axes}
+
+
+def window_metrics(record: Record, t_from: float) -> dict[str, object]:
+    """The Table 1-2 criteria over the ticks at or after ``t_from`` (s): a scenario's stress window."""
+    t = record.t
+    sel = t >= t_from - 1e-9
+    e = np.degrees(record["q_des"] - record["q"])[sel]
+    tau = record["tau"][sel]
+    axes = {}
+    for j, name in enumerate(JOINTS):
+        axes[name] = {
+            "worst_e_deg": _f(np.max(np.abs(e[:, j]))) if len(e) else None,
+            "rms_e_deg": _f(_rms(e[:, j])) if len(e) else None,
+            "rms_tau": _f(_rms(tau[:, j])) if len(e) else None,
+        }
+    return {"t_from": float(t_from), "ticks": int(sel.sum()), "axes": axes}

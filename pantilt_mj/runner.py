@@ -21,7 +21,7 @@ from .errors import UserError
 from .events import compile_events, event_records, needs_noise
 from .hybrid import HybridLaw, LawConfig, gain_check
 from .loop import ClosedLoop, RunResult
-from .metrics import compute_metrics
+from .metrics import compute_metrics, window_metrics
 from .observer import CascadedHGO, ObserverConfig
 from .plant import load_model, read_params, torque_limits
 from .record import Record
@@ -142,6 +142,8 @@ def finish_variant(sc: Scenario, variant: str, seed: int, loop: ClosedLoop, resu
         "alpha": loop.law.gains[5].tolist(),
         "gain_check_33": gain_check(loop.law.config).to_dict(),
         "events": event_records(sc),
+        # the criteria from the first event on (the whole run without events): what the stress did
+        "from_first_event": window_metrics(result.record, min((e.start for e in sc.events), default=0.0)),
         "version": __version__,
         "timing": {"wall_s": wall, "sim_per_wall": (m["t_end"] or 0.0) / wall if wall > 0 else None},
     }
