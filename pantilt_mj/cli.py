@@ -273,6 +273,7 @@ def robustness_entry(sc: object, summary: dict, interrupted: bool = False) -> di
     for name, m in summary["variants"].items():
         variants[name] = {
             "label": m["label"], "afb": m["afb"], "status": m["status"], "t_end": m["t_end"], "reason": m["reason"],
+            "expected_status": sc.expect.status_for(name),  # type: ignore[attr-defined]
             **{f"{ax}_{c}": m["from_first_event"]["axes"][ax][c] for ax, c, _ in _ROB_COLS},
             **{f"whole_{ax}_{c}": m["axes"][ax][c] for ax, c, _ in _ROB_COLS},
         }
@@ -284,7 +285,7 @@ def robustness_entry(sc: object, summary: dict, interrupted: bool = False) -> di
     checks = summary.get("checks")
     return {
         "scenario": sc.name, "file": str(sc.path), "description": sc.description,  # type: ignore[attr-defined]
-        "expected_status": sc.expect.status, "events": len(sc.events),  # type: ignore[attr-defined]
+        "events": len(sc.events),  # type: ignore[attr-defined]
         "t_from": min((e.start for e in sc.events), default=0.0),  # type: ignore[attr-defined]
         "status": "interrupted" if interrupted else "finished",
         "variants": variants, "ratio_afb_over_no_afb": ratio,
@@ -311,7 +312,7 @@ def format_robustness(entries: list[dict]) -> str:
             st = v["status"]
             if st != "completed":
                 st += f" at {v['t_end']:.3f} s" + (f" ({v['reason']})" if v["reason"] else "")
-            if v["status"] == e["expected_status"] == "diverged":
+            if v["status"] == v["expected_status"] == "diverged":
                 st += ", as expected"
             lead = f"{e['scenario']:<{sw}}  {e['t_from']:>6.2f}" if first else f"{'':<{sw}}  {'':>6}"
             lines.append(f"{lead}  {name:<{vw}}" + "".join(f"{cell(v[f'{ax}_{c}']):>16}" for ax, c, _ in _ROB_COLS)
@@ -445,7 +446,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
             else:
                 progress.close()
                 _print_scenario(sc, summary, runs, out)
-            if any(r.metrics["status"] == "diverged" for r in runs.values()) and sc.expect.status != "diverged":
+            if any(r.metrics["status"] == "diverged" and sc.expect.status_for(n) != "diverged" for n, r in runs.items()):
                 code = max(code, EXIT_DIVERGED)
             if args.check:
                 failed = [(m, d) for m, ok, d in checks if not ok]

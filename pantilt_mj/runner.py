@@ -198,8 +198,9 @@ def evaluate_checks(sc: Scenario, summary: dict) -> list[tuple[str, bool, str]]:
     """Each [expect] check as (metric, passed, text)."""
     out = []
     for name, v in summary["variants"].items():
-        ok = v["status"] == sc.expect.status
-        out.append((f"variants.{name}.status", ok, f"{v['status']} (expected {sc.expect.status})"))
+        want = sc.expect.status_for(name)
+        ok = v["status"] == want
+        out.append((f"variants.{name}.status", ok, f"{v['status']} (expected {want})"))
     for c in sc.expect.checks:
         try:
             val = _lookup(summary, c.metric)

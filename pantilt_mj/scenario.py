@@ -147,8 +147,13 @@ class Check(_Section):
 class Expect(_Section):
     """What ``compare --check`` asserts, measured honestly on this plant."""
 
-    status: Literal["completed", "diverged"] = Field("completed", description="every variant's expected status")
+    status: Literal["completed", "diverged"] | dict[str, Literal["completed", "diverged"]] = Field(
+        "completed", description="every variant's expected status, or a table by variant name (unlisted: 'completed')")
     checks: list[Check] = Field(default_factory=list)
+
+    def status_for(self, variant: str) -> str:
+        """The status ``variant`` is expected to end with."""
+        return self.status if isinstance(self.status, str) else self.status.get(variant, "completed")
 
 
 def _default_variants() -> dict[str, Variant]:
@@ -241,6 +246,10 @@ def load_scenario(path: str | Path) -> Scenario:
     sc.path, sc.text = path, text
     if not sc.name:
         sc.name = path.stem
+    if isinstance(sc.expect.status, dict):
+        for name in sc.expect.status:
+            if name not in sc.variants:
+                raise ScenarioError(f"{path}: expect.status.{name}: no such variant (has {', '.join(sc.variants)})")
     for name in sc.variants:
         try:
             sc.controller_for(name)
