@@ -178,6 +178,9 @@ def compare_summary(sc: Scenario, runs: dict[str, VariantRun], base: str = "no_a
                 per_axis[ax] = {c: _ratio(ra[c], rb[c]) for c in PAPER_TABLES[ax]}
                 per_axis[ax]["last_period_rms_e_deg"] = _ratio(ra["last_period"]["rms_e_deg"],
                                                                rb["last_period"]["rms_e_deg"])
+                wa = r.metrics["from_first_event"]["axes"][ax]
+                wb = runs[base].metrics["from_first_event"]["axes"][ax]
+                per_axis[ax]["from_first_event"] = {c: _ratio(wa[c], wb[c]) for c in PAPER_TABLES[ax]}
             out["ratios"][name] = per_axis
     out["timing"] = {k: r.metrics["timing"] for k, r in runs.items()}
     return out
