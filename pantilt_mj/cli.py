@@ -128,10 +128,12 @@ def _recorder(args: argparse.Namespace, sc, path: Path, roots: list[str], varian
     meta = {"scenario": sc.name, "scenario_file": str(sc.path), "scenario_text": sc.text,
             "variant": variant or ",".join(roots),
             "seed": sc.simulation.seed if args.seed is None else args.seed}
-    return Recorder(path, model, roots=roots, meta=meta,
-                    true_params={"J": _np.asarray(true.J), "Fs": _np.asarray(true.Fs)},
-                    spawn=live, connect=connect, force=args.force,
-                    chunk_seconds=0.1 if (live or connect) else 2.0)
+    rec = Recorder(path, model, roots=roots, meta=meta,
+                   true_params={"J": _np.asarray(true.J), "Fs": _np.asarray(true.Fs)},
+                   spawn=live, connect=connect, force=args.force,
+                   chunk_seconds=0.1 if (live or connect) else 2.0)
+    rec.streaming = bool(live or connect)
+    return rec
 
 
 def _chain(*callbacks):  # noqa: ANN001, ANN202 - on_chunk(record, start, stop) callbacks
@@ -145,16 +147,23 @@ def _chain(*callbacks):  # noqa: ANN001, ANN202 - on_chunk(record, start, stop) 
     return on_chunk
 
 
+def _streaming(rec) -> bool:  # noqa: ANN001
+    return rec is not None and rec.streaming
+
+
 def _log_to(rec, root: str):  # noqa: ANN001, ANN202
-    return None if rec is None else (lambda record, a, b: rec.log_chunk(root, record, a, b))
+    """While streaming to a viewer, log each ~0.1 s chunk as the loop produces it."""
+    return (lambda record, a, b: rec.log_chunk(root, record, a, b)) if _streaming(rec) else None
 
 
-def _log_events(rec, root: str, vr) -> None:  # noqa: ANN001
-    """The scenario's events on the recording's timeline, under ``root``."""
+def _log_run(rec, root: str, vr) -> None:  # noqa: ANN001
+    """A finished (or partial) variant run into the recording: its record unless streamed, and its events."""
     if rec is None:
         return
     from .events import event_spans
 
+    if not _streaming(rec):
+        rec.log_chunk(root, vr.record, 0, vr.record.size)  # one bulk write: cheaper than 0.1 s pieces
     rec.log_events(root, event_spans(vr.scenario))
 
 
@@ -176,7 +185,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             partial = getattr(exc, "partial", None)  # runner.RunInterrupted: the run up to Ctrl-C
             if partial is not None:
                 write_json(out / "metrics.json", partial.metrics)
-                _log_events(rec, "run", partial)
+                _log_run(rec, "run", partial)
                 if rec is not None:
                     rec.finish(partial.metrics)
                 print(f"{sc.name} [{variant}]: interrupted at t = {partial.metrics['t_end']:.3f} s; "
@@ -184,7 +193,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             print("interrupted", file=sys.stderr)
             return EXIT_INTERRUPTED
         write_json(out / "metrics.json", vr.metrics)
-        _log_events(rec, "run", vr)
+        _log_run(rec, "run", vr)
         if rec is not None:
             rec.finish(vr.metrics)
     finally:
@@ -407,7 +416,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
                     progress.finish(length[id(sc)])
                     runs[v] = vr
                     write_json(out / v / "metrics.json", vr.metrics)
-                    _log_events(rec, v, vr)
+                    _log_run(rec, v, vr)
                     if not multi or vr.metrics["status"] != "completed":
                         st = vr.metrics["status"]
                         extra = f" at t = {vr.metrics['t_end']:.3f} s: {vr.metrics['reason']}" if st != "completed" else ""
@@ -418,7 +427,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
                 if partial is not None:
                     runs[partial.variant] = partial
                     write_json(out / partial.variant / "metrics.json", partial.metrics)
-                    _log_events(rec, partial.variant, partial)
+                    _log_run(rec, partial.variant, partial)
                     print(f"{sc.name} [{partial.variant}]: interrupted at t = {partial.metrics['t_end']:.3f} s; "
                           f"wrote {out / partial.variant / 'metrics.json'}", file=sys.stderr)
                 if runs:

@@ -1,0 +1,86 @@
+"""Recordings written by the CLI: what the metrics saw is what the .rrd holds; valid when diverged or interrupted."""
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from test_recording import properties, series, verify
+
+from pantilt_mj.cli import main
+from pantilt_mj.runner import run_variant
+from pantilt_mj.scenario import load_scenario
+
+ROOT = Path(__file__).resolve().parent.parent
+PAPER = ROOT / "scenarios" / "paper.toml"
+
+
+def test_run_recording_holds_the_record_the_metrics_came_from(tmp_path):
+    assert main(["run", str(PAPER), "--variant", "afb", "--duration", "2", "--out", str(tmp_path)]) == 0
+    rrd = tmp_path / "afb" / "run.rrd"
+    verify(rrd)
+    # the same scenario and seed give the same record (deterministic), so compare against a fresh run
+    rec = run_variant(load_scenario(PAPER), "afb", duration=2.0).record
+    for j, joint in enumerate(("pan", "tilt")):
+        t, v = series(rrd, f"/run/series/error_deg/{joint}")
+        np.testing.assert_array_equal(v, np.degrees(rec["q_des"][:, j] - rec["q"][:, j]))
+        assert len(t) == rec.size
+    props = properties(rrd)
+    assert any("paper" in str(x) for x in props.values())
+
+
+def test_compare_recording_has_every_variant_under_its_root(tmp_path):
+    assert main(["compare", str(PAPER), "--duration", "1", "--out", str(tmp_path)]) == 0
+    rrd = tmp_path / "compare.rrd"
+    verify(rrd)
+    for v in ("afb", "no_afb", "afb_desired"):
+        _, vals = series(rrd, f"/{v}/series/error_deg/pan")
+        assert len(vals) == 1000
+
+
+def test_no_record_and_overwrite_protection(tmp_path, capsys):
+    assert main(["run", str(PAPER), "--duration", "0.5", "--out", str(tmp_path), "--no-record"]) == 0
+    assert not (tmp_path / "afb" / "run.rrd").exists()
+    (tmp_path / "afb" / "metrics.json").unlink()
+    (tmp_path / "afb" / "run.rrd").write_bytes(b"old")
+    capsys.readouterr()
+    assert main(["run", str(PAPER), "--duration", "0.5", "--out", str(tmp_path)]) == 2
+    assert "run.rrd: exists (use --force to overwrite)" in capsys.readouterr().err
+    assert (tmp_path / "afb" / "run.rrd").read_bytes() == b"old"
+    assert not (tmp_path / "afb" / "metrics.json").exists()  # nothing ran
+
+
+def test_diverged_run_keeps_a_valid_recording(tmp_path, capsys):
+    bad = tmp_path / "stiff.toml"
+    bad.write_text("# far too stiff for 1 kHz\n[controller]\nLambda = [4.0e5, 4.0e5]\n"
+                   "[variants.afb]\nafb = true\n")
+    assert main(["run", str(bad), "--duration", "5", "--out", str(tmp_path / "o")]) == 3
+    assert "diverged at t = " in capsys.readouterr().err
+    m = json.loads((tmp_path / "o" / "afb" / "metrics.json").read_text())
+    assert m["status"] == "diverged" and 0 < m["ticks"] < 5000
+    rrd = tmp_path / "o" / "afb" / "run.rrd"
+    verify(rrd)
+    _, v = series(rrd, "/run/series/error_deg/pan")
+    assert len(v) == m["ticks"]
+
+
+def test_ctrl_c_leaves_valid_partial_files_and_exits_130(tmp_path):
+    out = tmp_path / "o"
+    p = subprocess.Popen([sys.executable, "-m", "pantilt_mj.cli", "run", str(PAPER), "--variant", "no_afb",
+                          "--duration", "600", "--out", str(out)], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    time.sleep(4.0)
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 130, err
+    assert "Traceback" not in err
+    m = json.loads((out / "no_afb" / "metrics.json").read_text())
+    assert m["status"] == "interrupted" and 0 < m["ticks"] < 600000
+    rrd = out / "no_afb" / "run.rrd"
+    verify(rrd)
+    _, v = series(rrd, "/run/series/error_deg/pan")
+    assert len(v) == m["ticks"]
+    assert not list((out / "no_afb").glob(".*"))  # no temporary files left behind
