@@ -320,11 +320,11 @@ class GainCheck:
 
 def gain_check(config: LawConfig, n: int = 2) -> GainCheck:
     """Evaluate condition (33) for ``config`` (K2 is 0 without AFB)."""
-    def diag(v: object) -> np.ndarray:
-        return np.diag(np.asarray(v, dtype=float).reshape(-1)[:n])
-    g1 = diag(config.Gamma1)
-    lam = diag(config.Lambda) + diag(config.K1).T @ diag(config.K1) / 2.0
-    k2 = diag(config.K2) if config.afb else np.zeros((n, n))
+    def diag(name: str) -> np.ndarray:
+        return np.diag(_diag_positive(name, getattr(config, name), n, allow_zero=True))
+    g1 = diag("Gamma1")
+    lam = diag("Lambda") + diag("K1").T @ diag("K1") / 2.0
+    k2 = diag("K2") if config.afb else np.zeros((n, n))
     kk = k2.T @ k2 / 2.0
     terms = {}
     for name, mtx in (("Gamma1", g1), ("Lambda + K1'K1/2", lam), ("K2'K2/2", kk)):

@@ -27,6 +27,10 @@ PerJoint = Union[
 ]
 
 
+# A diagonal gain: its n entries, or an n×n diagonal matrix.
+Gain = Union[list[float], list[list[float]]]
+
+
 class _Section(BaseModel):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False, validate_default=True)
 
@@ -87,12 +91,12 @@ class Observer(_Section):
 class Controller(_Section):
     """The hybrid law (eq 14, 20-25). Gains are diagonal entries; defaults eq (43)-(44)."""
 
-    Gamma1: list[float] | None = Field(None, description="eq (14), 1/s (default 20, 14)")
-    Gamma2: list[float] | None = Field(None, description="eq (14), 1/s² (default 20, 20)")
-    Lambda: list[float] | None = Field(None, description="eq (21), N·m·s/rad (default 40, 12)")
-    K1: list[float] | None = Field(None, description="eq (22), N·m·s/rad (default 30, 10)")
-    K2: list[float] | None = Field(None, description="eq (22), N·m·s²/rad (default 0.01, 0.01)")
-    Upsilon: list[float] | None = Field(None, description="eq (24), J entries then Fs entries (default 20 ×4)")
+    Gamma1: Gain | None = Field(None, description="eq (14), 1/s (default 20, 14)")
+    Gamma2: Gain | None = Field(None, description="eq (14), 1/s² (default 20, 20)")
+    Lambda: Gain | None = Field(None, description="eq (21), N·m·s/rad (default 40, 12)")
+    K1: Gain | None = Field(None, description="eq (22), N·m·s/rad (default 30, 10)")
+    K2: Gain | None = Field(None, description="eq (22), N·m·s²/rad (default 0.01, 0.01)")
+    Upsilon: Gain | None = Field(None, description="eq (24), J entries then Fs entries (default 20 ×4)")
     kappa: float | None = Field(None, ge=0, description="eq (21) (default 1e4)")
     delta0: float | None = Field(None, ge=0, description="δ(s) = δ0 + δ1 s of eq (21) (default 0.01)")
     delta1: float | None = Field(None, ge=0, description="(default 0.01)")
@@ -108,8 +112,16 @@ class Controller(_Section):
 
     @field_validator("Gamma1", "Gamma2", "Lambda", "K1", "K2", "Upsilon")
     @classmethod
-    def _nonneg(cls, v: list[float] | None) -> list[float] | None:
-        if v is not None and any(x < 0 for x in v):
+    def _diagonal(cls, v: list | None) -> list[float] | None:
+        """Diagonal gains: the entries, or a square diagonal matrix (reduced to its entries)."""
+        if v is None:
+            return v
+        if v and isinstance(v[0], list):
+            n = len(v)
+            if any(len(row) != n for row in v) or any(v[i][j] != 0 for i in range(n) for j in range(n) if i != j):
+                raise ValueError("must be a diagonal matrix (or its diagonal entries)")
+            v = [v[i][i] for i in range(n)]
+        if any(x < 0 for x in v):
             raise ValueError("gains must be non-negative")
         return v
 
