@@ -147,7 +147,7 @@ class _PlantChange(_EventBase):
 
 
 class _JointParamChange(_PlantChange):
-    joint: Joint = Field(description="'pan' or 'tilt'")
+    joint: Joint = Field(description="the joint")
     scale: float | None = Field(None, ge=0, description="new value as a multiple of the nominal value (give value or scale)")
 
     _unit = ""
@@ -168,7 +168,7 @@ class _JointParamChange(_PlantChange):
 
 
 class MotorInertia(_JointParamChange):
-    """Motor inertia J (MuJoCo dof_armature) of one joint changes."""
+    """Motor inertia J (MuJoCo dof_armature) of one joint changes; a step without end is permanent."""
 
     kind: Literal["motor_inertia"]
     value: float | None = Field(None, ge=0, description="kg·m², new motor inertia (armature)")
@@ -176,7 +176,7 @@ class MotorInertia(_JointParamChange):
 
 
 class StaticFriction(_JointParamChange):
-    """Static (dry) friction Fs (MuJoCo dof_frictionloss) of one joint changes."""
+    """Static (dry) friction Fs (MuJoCo dof_frictionloss) of one joint changes; a step without end is permanent."""
 
     kind: Literal["static_friction"]
     value: float | None = Field(None, ge=0, description="N·m, new static friction (frictionloss)")
@@ -184,7 +184,7 @@ class StaticFriction(_JointParamChange):
 
 
 class ViscousFriction(_JointParamChange):
-    """Viscous friction Fv (MuJoCo dof_damping) of one joint changes."""
+    """Viscous friction Fv (MuJoCo dof_damping) of one joint changes; a step without end is permanent."""
 
     kind: Literal["viscous_friction"]
     value: float | None = Field(None, ge=0, description="N·m·s/rad, new viscous friction (damping)")
@@ -192,7 +192,8 @@ class ViscousFriction(_JointParamChange):
 
 
 class Payload(_PlantChange):
-    """A point mass at the tilt rod's tip (a camera swapped for a heavier one)."""
+    """A point mass appears at the tilt rod's tip (a heavier camera): the tilt body's mass, centre of mass and
+    inertia change together (parallel axes); a step without end is permanent."""
 
     kind: Literal["payload"]
     mass: float = Field(gt=0, description="kg, point mass added at the tilt rod's tip (distance l2 from the pivot)")
@@ -206,7 +207,7 @@ class Payload(_PlantChange):
 
 # -- torque disturbances ----------------------------------------------------
 class _Torque(_EventBase):
-    joint: Joint = Field(description="'pan' or 'tilt'")
+    joint: Joint = Field(description="the joint")
 
 
 class TorqueSine(_Torque):
@@ -321,7 +322,7 @@ class TorqueLimit(_EventBase):
     """The actuator's torque limit of one joint is reduced (law saturation and ctrlrange together); permanent without end."""
 
     kind: Literal["torque_limit"]
-    joint: Joint = Field(description="'pan' or 'tilt'")
+    joint: Joint = Field(description="the joint")
     value: float | None = Field(None, gt=0, description="N·m, the limit during the event (give value or scale)")
     scale: float | None = Field(None, gt=0, description="the limit as a multiple of the nominal one")
 

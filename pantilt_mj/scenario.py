@@ -143,8 +143,8 @@ class Check(_Section):
     """One expectation on compare.json: the value at ``metric`` lies in [min, max]."""
 
     metric: str = Field(description="dotted path into compare.json, e.g. 'variants.afb.axes.pan.rms_e_deg' or 'ratios.pan.rms_e_deg'")
-    min: float | None = None
-    max: float | None = None
+    min: float | None = Field(None, description="lowest value that passes (give min, max or both)")
+    max: float | None = Field(None, description="highest value that passes")
     why: str = Field("", description="what the check protects")
 
     @model_validator(mode="after")
@@ -161,7 +161,7 @@ class Expect(_Section):
 
     status: Literal["completed", "diverged"] | dict[str, Literal["completed", "diverged"]] = Field(
         "completed", description="every variant's expected status, or a table by variant name (unlisted: 'completed')")
-    checks: list[Check] = Field(default_factory=list)
+    checks: list[Check] = Field(default_factory=list, description="[[expect.checks]]: bounds on compare.json values")
 
     def status_for(self, variant: str) -> str:
         """The status ``variant`` is expected to end with."""
@@ -183,7 +183,8 @@ class Scenario(_Section):
     encoder: Encoder = Field(default_factory=Encoder)
     observer: Observer = Field(default_factory=Observer)
     controller: Controller = Field(default_factory=Controller)
-    variants: dict[str, Variant] = Field(default_factory=_default_variants, min_length=1)
+    variants: dict[str, Variant] = Field(default_factory=_default_variants, min_length=1,
+                                         description="[variants.NAME]: the controller variants to run")
     expect: Expect = Field(default_factory=Expect)
     events: list[Event] = Field(default_factory=list, description="[[events]]: plant changes, torque disturbances, "
                                 "sensor and actuator faults on the run's timeline (pantilt_mj.events)")

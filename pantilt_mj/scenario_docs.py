@@ -1,0 +1,230 @@
+"""Generate scenarios/README.md from the scenario schema: ``python -m pantilt_mj.scenario_docs > scenarios/README.md``.
+
+Every key of :class:`~pantilt_mj.scenario.Scenario` and of every event kind
+(:mod:`pantilt_mj.events`) with its type, constraints, default and
+description (units in the description), and the scenario library with each
+file's purpose (its first line). ``tests/test_scenario_docs.py`` checks that
+the committed README is this output.
+"""
+
+from __future__ import annotations
+
+import sys
+import types
+import typing
+from pathlib import Path
+
+import annotated_types as at
+from pydantic import BaseModel
+from pydantic.fields import FieldInfo
+from pydantic_core import PydanticUndefined
+
+from . import events as ev
+from .scenario import Check, Controller, Encoder, Expect, Observer, Plant, Scenario, Simulation, Trajectory, Variant
+
+__all__ = ["render", "main"]
+
+SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
+
+
+def _constraints(meta: list[object]) -> list[str]:
+    out = []
+    for m in meta:
+        if isinstance(m, at.Gt):
+            out.append(f"> {m.gt:g}")
+        elif isinstance(m, at.Ge):
+            out.append(f"≥ {m.ge:g}")
+        elif isinstance(m, at.Lt):
+            out.append(f"< {m.lt:g}")
+        elif isinstance(m, at.Le):
+            out.append(f"≤ {m.le:g}")
+        elif isinstance(m, at.MinLen) and isinstance(getattr(m, "min_length", None), int):
+            out.append(f"≥ {m.min_length} entries")
+        elif isinstance(m, at.MaxLen) and isinstance(getattr(m, "max_length", None), int):
+            out.append(f"≤ {m.max_length} entries")
+    lo = [c for c in out if c.startswith("≥ ") and c.endswith(" entries")]
+    hi = [c for c in out if c.startswith("≤ ") and c.endswith(" entries")]
+    if lo and hi and lo[0][2:] == hi[0][2:]:
+        out = [c for c in out if c not in (lo[0], hi[0])] + [lo[0][2:]]
+    return out
+
+
+def _type(tp: object) -> str:
+    """A short, readable name of a field's type."""
+    origin = typing.get_origin(tp)
+    args = typing.get_args(tp)
+    if origin is typing.Annotated:
+        inner, *meta = args
+        cons = [c for m in meta for c in (_constraints(getattr(m, "metadata", [])) if isinstance(m, FieldInfo)
+                                          else _constraints([m]))]
+        name = _type(inner)
+        return f"{name} ({', '.join(cons)})" if cons else name
+    if origin is typing.Literal:
+        return " or ".join(f'"{a}"' for a in args)
+    if origin in (typing.Union, types.UnionType):
+        parts = [a for a in args if a is not type(None)]
+        return " or ".join(_type(a) for a in parts)
+    if origin is list:
+        if typing.get_origin(args[0]) is typing.Annotated and any(
+                getattr(m, "discriminator", None) for m in typing.get_args(args[0])[1:]):
+            return "list of event tables (below)"
+        return f"list of {_type(args[0])}"
+    if origin is dict:
+        k, v = args
+        if typing.get_origin(k) is typing.Literal:
+            return f"table {{{' = .., '.join(typing.get_args(k))} = ..}} of {_type(v)}"
+        if isinstance(v, type) and issubclass(v, BaseModel):
+            return "tables by name"
+        return f"table of {_type(v)} by name"
+    if isinstance(tp, type) and issubclass(tp, BaseModel):
+        return "table"
+    if tp is float:
+        return "float"
+    if tp is int:
+        return "integer"
+    if tp is str:
+        return "string"
+    if tp is bool:
+        return "bool"
+    return getattr(tp, "__name__", str(tp))
+
+
+def _default(f: FieldInfo) -> str:
+    if f.default_factory is not None:
+        v = f.default_factory()
+        if isinstance(v, BaseModel):
+            return "(section defaults)"
+        if isinstance(v, dict):
+            return "`" + ", ".join(v) + "`" if v else "{}"
+        return f"`{v!r}`"
+    if f.default is PydanticUndefined or f.is_required():
+        return "**required**"
+    if f.default is None:
+        return "unset"
+    d = f.default
+    if isinstance(d, str):
+        return f'`"{d}"`' if d else '`""`'
+    if isinstance(d, bool):
+        return f"`{str(d).lower()}`"
+    return f"`{d!r}`"
+
+
+def _cell(s: str) -> str:
+    return s.replace("|", "\\|").replace("\n", " ")
+
+
+def _table(model: type[BaseModel], skip: tuple[str, ...] = ()) -> list[str]:
+    lines = ["| key | type | default | meaning (units) |", "| --- | --- | --- | --- |"]
+    fields = dict(model.model_fields)
+    order = (["kind"] if "kind" in fields else []) + [k for k in fields if k != "kind"]
+    if "value" in order and "scale" in order:  # value first, then its alternative
+        order.remove("value")
+        order.insert(order.index("scale"), "value")
+    for name in order:
+        f = fields[name]
+        if name in skip or f.exclude:
+            continue
+        tp = _type(f.annotation)
+        cons = _constraints(f.metadata)
+        if cons:
+            tp += f" ({', '.join(cons)})"
+        if name == "kind" and f.is_required():
+            tp = f"`\"{typing.get_args(f.annotation)[0]}\"`"
+        dflt = _default(f)
+        desc = f.description or ""
+        sub = f.annotation if isinstance(f.annotation, type) and issubclass(f.annotation, BaseModel) else None
+        if sub is None and typing.get_origin(f.annotation) in (typing.Union, types.UnionType):
+            subs = [a for a in typing.get_args(f.annotation) if isinstance(a, type) and issubclass(a, BaseModel)]
+            sub = subs[0] if subs else None
+        if sub is not None and not desc:
+            desc = f"`[{name}]`: {_doc(sub)}"
+        elif sub is not None:
+            desc = f"{desc} (keys of `[{name}]`)" if sub is Controller else desc
+        if name == "kind" and f.is_required():
+            desc = "the event kind"
+        lines.append(f"| `{name}` | {_cell(tp)} | {_cell(dflt)} | {_cell(desc)} |")
+    return lines
+
+
+def _doc(model: type[BaseModel]) -> str:
+    return " ".join((model.__doc__ or "").split())
+
+
+def _library() -> list[str]:
+    lines = ["| file | purpose (line 1) |", "| --- | --- |"]
+    for p in sorted(SCENARIOS.glob("*.toml")):
+        first = p.read_text(encoding="utf-8").splitlines()[0] if p.stat().st_size else ""
+        lines.append(f"| [`{p.name}`]({p.name}) | {_cell(first.lstrip('#').strip())} |")
+    return lines
+
+
+def render() -> str:
+    """The whole README text."""
+    out = [
+        "# Scenarios",
+        "",
+        "<!-- GENERATED by `python -m pantilt_mj.scenario_docs > scenarios/README.md` from the schema in",
+        "     pantilt_mj/scenario.py and pantilt_mj/events.py; edit those, not this file",
+        "     (tests/test_scenario_docs.py checks the two agree). -->",
+        "",
+        "One experiment per TOML file, its purpose on line 1 (a comment). Every key is typed; unknown keys, wrong",
+        "types, NaN or infinite numbers and out-of-range values are errors, reported as one line",
+        "`FILE: key.path: reason, got VALUE` with exit code 2 (`pantilt-mj validate FILE...` checks files without",
+        "running them). Units are SI (rad, rad/s, N·m, kg·m², s) unless a key says otherwise.",
+        "",
+        "Run one with `pantilt-mj compare scenarios/NAME.toml`; run several (`pantilt-mj compare scenarios/*.toml`)",
+        "for the robustness table (docs/robustness.md). `--check` asserts the file's `[expect]`.",
+        "",
+        "## The library",
+        "",
+        *_library(),
+        "",
+        "## Top level",
+        "",
+        *_table(Scenario, skip=("path", "text")),
+        "",
+    ]
+    sections = [("simulation", Simulation), ("plant", Plant), ("trajectory", Trajectory), ("encoder", Encoder),
+                ("observer", Observer), ("controller", Controller)]
+    for name, model in sections:
+        out += [f"## `[{name}]`", "", _doc(model), "", *_table(model), ""]
+    out += ["## `[variants.NAME]`", "",
+            _doc(Variant) + " Default: `afb` (with AFB) and `no_afb` (without AFB). The robustness table's ratio "
+            "is `afb` / `no_afb`; `compare.json` has every variant's ratio to `no_afb`.", "",
+            *_table(Variant), "",
+            "## `[expect]`", "", _doc(Expect), "", *_table(Expect), "",
+            "### `[[expect.checks]]`", "", _doc(Check), "", *_table(Check), "",
+            "## `[[events]]`", "",
+            "Events on the run's timeline (pantilt_mj/events.py), one `[[events]]` table each, told apart by `kind`.",
+            "An event at time t is applied at the first control tick k with k·dt ≥ t (dt = 1/control_rate), before",
+            "that tick runs; plant changes act from the next physics step (≤ 0.5 ms later). Every event has `start`",
+            "(≥ 0, before the run's end) and, where it applies, `end` (after `start`, at most the run's end).",
+            "Without `end`, a plant, encoder or torque-limit change is permanent and a torque lasts to the run's end.",
+            "",
+            "Rules checked when the file is loaded:",
+            "",
+            "- two events that change the same parameter (same kind and joint; for encoder faults, same kind) must",
+            "  not overlap in time: each occupies [start, end), a permanent change only its start instant;",
+            "  torques on the same joint add up and may overlap;",
+            f"- a `drift` needs `end`; it ramps linearly, rewritten every {ev.DRIFT_UPDATE_S * 1000:g} ms, then holds;",
+            "- a `step` with `end` restores, at `end`, the value it replaced;",
+            "- `scale` multiplies the nominal value (the MJCF with the `[plant]` overrides); give `value` or `scale`;",
+            "- encoder faults act on both joints (one encoder board); a noise burst makes the loop pre-draw noise;",
+            "- `torque_random` is seeded (its `seed`, or `simulation.seed` and the event's index): runs repeat exactly.",
+            "",
+            "The event list is in each run's `metrics.json` (`events`), and the metrics over the window from the",
+            "first event on are under `from_first_event` (ratios: `ratios.VARIANT.AXIS.from_first_event`).",
+            ""]
+    for cls in ev.EVENT_CLASSES:
+        kind = typing.get_args(cls.model_fields["kind"].annotation)[0]
+        out += [f"### `kind = \"{kind}\"`", "", _doc(cls), "", *_table(cls), ""]
+    return "\n".join(out).rstrip("\n") + "\n"
+
+
+def main() -> int:
+    sys.stdout.write(render())
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
