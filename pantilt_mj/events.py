@@ -470,9 +470,9 @@ def compile_events(
 
     ``period`` is the trajectory's period (for ``torque_sine`` with
     ``period = "trajectory"``). Events after the run (a shortened
-    ``--duration``) are dropped. The first action (tick 0) restores every
-    parameter an event touches to its nominal value, so the loop can be run
-    again.
+    ``--duration``) are dropped. The first action (tick -1: the loop applies it
+    at reset, before the first physics step) restores every parameter an
+    event touches to its nominal value, so the loop can be run again.
     """
     import mujoco
 
@@ -609,7 +609,7 @@ def compile_events(
         def restore(loop: object, k: int) -> None:
             for s in setters.values():
                 s.write(s.nominal, loop)
-        actions.insert(0, Action(tick=0, apply=restore, label="nominal parameters"))
+        actions.insert(0, Action(tick=-1, apply=restore, label="nominal parameters"))
     return actions, dist
 
 

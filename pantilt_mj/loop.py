@@ -107,7 +107,7 @@ assert list(FIELDS)[:17] == ["q", "qd", "qdd", "y", "q_hat", "qd_hat", "qdd_hat"
 
 @dataclass(frozen=True)
 class Action:
-    """Something the loop does at a control tick (a scenario event): ``apply(loop, k)``."""
+    """Something the loop does at a control tick (a scenario event): ``apply(loop, k)``; a negative tick: at reset."""
 
     tick: int
     apply: Callable[["ClosedLoop", int], None]
@@ -229,8 +229,13 @@ class ClosedLoop:
         self.encoder.reset(q0)
         self.observer.reset(self.encoder.read(q0))
         self.law.reset()
+        # actions with a negative tick run here, before the first physics step (events: restore nominal values)
+        pre = 0
+        while pre < len(self._actions) and self._actions[pre].tick < 0:
+            self._actions[pre].apply(self, -1)
+            pre += 1
         self.record.size = 0
-        self._k, self._ai, self._t_next = 0, 0, -0.5 * m.opt.timestep
+        self._k, self._ai, self._t_next = 0, pre, -0.5 * m.opt.timestep
         self._stop = self.ticks
         self._reason = ""
 
