@@ -215,13 +215,35 @@ class Scenario(_Section):
         return self
 
 
-def _format(err: ValidationError) -> str:
-    e = err.errors()[0]
-    parts = [str(x) for x in e["loc"] if not str(x).startswith(("list[", "dict[", "function-"))]
+_UNION_TAGS = ("list[", "dict[", "function-", "literal[", "constrained-")
+# errors that only say "this alternative of a union does not fit"
+_ALTERNATIVE = {"literal_error", "list_type", "dict_type", "float_type", "float_parsing", "int_type", "int_parsing",
+                "string_type", "bool_type", "bool_parsing", "model_type"}
+
+
+def _loc(e: dict) -> list[str]:
+    parts = [str(x) for i, x in enumerate(e["loc"])
+             if not (i > 0 and (str(x).startswith(_UNION_TAGS) or str(x) in ("float", "int", "str", "bool")))]
     if len(parts) >= 3 and parts[0] == "events" and parts[2] in EVENT_KINDS:
         del parts[2]  # the discriminated union's tag
+    return parts
+
+
+def _format(err: ValidationError) -> str:
+    errors = err.errors()
+    e = errors[0]
+    parts = _loc(e)
     loc = ".".join(parts)
     msg = e["msg"].removeprefix("Value error, ")
+    same = [x for x in errors if _loc(x) == parts]
+    if len(same) > 1:  # a union (e.g. "trajectory" or a number): report the alternative that came closest
+        specific = [x for x in same if x["type"] not in _ALTERNATIVE]
+        if specific:
+            e = specific[0]
+            msg = e["msg"].removeprefix("Value error, ")
+        else:
+            msg = " or ".join(dict.fromkeys(x["msg"].removeprefix("Input should be ") for x in same))
+            msg = f"Input should be {msg}"
     got = e.get("input")
     if e["type"] == "missing":
         return f"{loc}: required key missing"

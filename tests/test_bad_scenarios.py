@@ -1,0 +1,147 @@
+"""Malformed scenario files: exit 2 and ONE line naming the file and the key, never a traceback.
+
+The files are generated in tmp_path from the table below: (name, TOML text, text the message must hold).
+"""
+
+import subprocess
+import sys
+
+import pytest
+
+from pantilt_mj.cli import main
+
+SIM10 = "[simulation]\nduration = 10.0\n"
+
+
+def ev(body: str, sim: str = SIM10) -> str:
+    return sim + "\n[[events]]\n" + body + "\n"
+
+
+CASES = [
+    # wrong types
+    ("wrong_type", '[simulation]\nduration = "long"\n', "simulation.duration"),
+    ("wrong_type_bool", "[variants.afb]\nafb = 3\n", "variants.afb.afb"),
+    ("wrong_type_list", "[controller]\nGamma1 = 20.0\n", "controller.Gamma1"),
+    ("wrong_type_encoder", "[encoder]\ncounts_per_rev = 16384.5\n", "encoder.counts_per_rev"),
+    # unknown keys
+    ("unknown_top_key", "durration = 3.0\n", "durration: unknown key"),
+    ("unknown_section_key", "[simulation]\nrate = 1000.0\n", "simulation.rate: unknown key"),
+    ("unknown_section", "[simulations]\nduration = 3.0\n", "simulations: unknown key"),
+    ("unknown_event_key", ev('kind = "torque_step"\njoint = "pan"\nstart = 1.0\nvalue = 1.0\namplitud = 2.0'),
+     "events.0.amplitud: unknown key"),
+    # missing required keys
+    ("missing_variant_afb", '[variants.x]\nlabel = "x"\n', "variants.x.afb: required key missing"),
+    ("missing_event_start", ev('kind = "torque_step"\njoint = "pan"\nvalue = 1.0'), "events.0.start: required key missing"),
+    ("missing_event_kind", ev('joint = "pan"\nstart = 1.0'), "events.0.kind: required key missing"),
+    ("missing_check_metric", "[[expect.checks]]\nmax = 1.0\n", "expect.checks.0.metric: required key missing"),
+    # negative, NaN, infinite, zero
+    ("negative_gain", "[controller]\nLambda = [40.0, -12.0]\n", "controller.Lambda"),
+    ("nan_gain", "[controller]\nkappa = nan\n", "controller.kappa"),
+    ("inf_duration", "[simulation]\nduration = inf\n", "simulation.duration"),
+    ("zero_duration", "[simulation]\nduration = 0.0\n", "simulation.duration"),
+    ("negative_period", "[controller]\nperiod = -6.28\n", "controller.period"),
+    ("negative_counts", "[encoder]\ncounts_per_rev = -16\n", "encoder.counts_per_rev"),
+    ("nan_event_value", ev('kind = "torque_step"\njoint = "pan"\nstart = 1.0\nvalue = nan'), "events.0.value"),
+    ("negative_payload", ev('kind = "payload"\nstart = 1.0\nmass = -0.5'), "events.0.mass"),
+    ("zero_torque_limit", ev('kind = "torque_limit"\njoint = "pan"\nstart = 1.0\nvalue = 0.0'), "events.0.value"),
+    ("negative_noise_burst", ev('kind = "encoder_noise"\nstart = 1.0\nnoise_counts = -1.0'), "events.0.noise_counts"),
+    ("negative_sine_period", ev('kind = "torque_sine"\njoint = "pan"\nstart = 0.0\namplitude = 1.0\nperiod = -2.0'),
+     "events.0.period"),
+    # events against the run's time range
+    ("event_after_run", ev('kind = "torque_step"\njoint = "pan"\nstart = 12.0\nvalue = 1.0'),
+     "events.0.start: not before the run's end"),
+    ("event_end_after_run", ev('kind = "encoder_dropout"\nstart = 9.0\nend = 10.5'), "events.0.end: after the run's end"),
+    ("pulse_past_run", ev('kind = "torque_pulse"\njoint = "pan"\nstart = 9.99\nvalue = 1.0\nwidth = 0.1'),
+     "events.0.width"),
+    ("negative_start", ev('kind = "encoder_dropout"\nstart = -1.0\nend = 1.0'), "events.0.start"),
+    ("end_before_start", ev('kind = "motor_inertia"\njoint = "pan"\nstart = 5.0\nend = 2.0\nscale = 1.5'),
+     "events.0.end: must be after start"),
+    # overlapping events that cannot coexist
+    ("overlap_same_parameter",
+     SIM10 + '[[events]]\nkind = "static_friction"\njoint = "pan"\nstart = 1.0\nend = 5.0\nscale = 2.0\n'
+     '[[events]]\nkind = "static_friction"\njoint = "pan"\nstart = 3.0\nvalue = 1.0\n',
+     "events.1.start: overlaps events.0"),
+    ("overlap_same_instant",
+     SIM10 + '[[events]]\nkind = "torque_limit"\njoint = "tilt"\nstart = 2.0\nscale = 0.5\n'
+     '[[events]]\nkind = "torque_limit"\njoint = "tilt"\nstart = 2.0\nscale = 0.4\n',
+     "events.1.start: overlaps events.0"),
+    ("overlap_sensor_faults",
+     SIM10 + '[[events]]\nkind = "encoder_dropout"\nstart = 1.0\nend = 2.0\n'
+     '[[events]]\nkind = "encoder_dropout"\nstart = 1.5\nend = 2.5\n',
+     "events.1.start: overlaps events.0"),
+    # event-specific rules
+    ("unknown_event_kind", ev('kind = "earthquake"\nstart = 1.0'), "events.0.kind: unknown event kind"),
+    ("unknown_joint", ev('kind = "torque_step"\njoint = "roll"\nstart = 1.0\nvalue = 1.0'), "events.0.joint"),
+    ("drift_without_end", ev('kind = "viscous_friction"\njoint = "pan"\nstart = 1.0\nscale = 2.0\nprofile = "drift"'),
+     "events.0.end: required with profile = 'drift'"),
+    ("value_and_scale", ev('kind = "motor_inertia"\njoint = "tilt"\nstart = 1.0\nvalue = 2.0\nscale = 2.0'),
+     "events.0.value: give exactly one of value and scale"),
+    ("neither_value_nor_scale", ev('kind = "torque_limit"\njoint = "tilt"\nstart = 1.0'),
+     "events.0.value: give exactly one of value and scale"),
+    ("pulse_with_end", ev('kind = "torque_pulse"\njoint = "pan"\nstart = 1.0\nend = 2.0\nvalue = 1.0\nwidth = 0.1'),
+     "events.0.end: not used by torque_pulse"),
+    ("zero_glitch", ev('kind = "encoder_glitch"\nstart = 1.0\ncounts = 0'), "events.0.counts: must be nonzero"),
+    ("bandwidth_above_nyquist", ev('kind = "torque_random"\njoint = "pan"\nstart = 1.0\nstd = 1.0\nbandwidth = 800.0'),
+     "events.0.bandwidth: above half the control rate"),
+    ("events_not_a_list", "events = 3\n", "events"),
+    # files, syntax, and checks made when the plant is built
+    ("model_missing", '[plant]\nmodel = "no/such/model.xml"\n', "plant.model: file not found"),
+    ("toml_syntax", "[simulation\nduration = 3.0\n", "TOML syntax error"),
+    ("toml_duplicate_key", "[simulation]\nduration = 3.0\nduration = 4.0\n", "TOML syntax error"),
+    ("control_rate_not_divisor", "[simulation]\nduration = 1.0\ncontrol_rate = 300.0\n", "simulation.control_rate"),
+    ("variant_controller_override", "[variants.afb]\nafb = true\ncontroller = { kappa = -1.0 }\n",
+     "variants.afb.controller.kappa"),
+    ("expect_status_unknown_variant", '[expect]\nstatus = { nope = "diverged" }\n', "expect.status.nope: no such variant"),
+    ("check_min_above_max", '[[expect.checks]]\nmetric = "ratios.afb.pan.rms_e_deg"\nmin = 2.0\nmax = 1.0\n',
+     "expect.checks.0"),
+    ("trajectory_start", '[trajectory]\nstart = "sudden"\n', "trajectory.start"),
+    ("plant_wrong_length", "[plant]\nJ = [1.0, 2.0, 3.0]\n", "plant.J"),
+]
+
+
+def test_at_least_25_cases():
+    assert len(CASES) >= 25 and len({c[0] for c in CASES}) == len(CASES)
+
+
+@pytest.mark.parametrize("name, text, needle", CASES, ids=[c[0] for c in CASES])
+def test_bad_scenario_is_one_line_exit_2(name, text, needle, tmp_path, capsys):
+    f = tmp_path / f"{name}.toml"
+    f.write_text(f"# bad scenario: {name}\n" + text, encoding="utf-8")
+    for argv in (["validate", str(f)], ["compare", str(f), "--out", str(tmp_path / "out")]):
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1, err
+        assert str(f) in err and needle in err, err
+        assert "Traceback" not in err
+    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").rglob("*.json"))
+
+
+def test_missing_and_undecodable_files(tmp_path, capsys):
+    assert main(["validate", str(tmp_path / "absent.toml")]) == 2
+    assert "absent.toml: scenario file not found" in capsys.readouterr().err
+    bad = tmp_path / "latin1.toml"
+    bad.write_bytes(b"# caf\xe9\n")
+    assert main(["validate", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert "latin1.toml: cannot read" in err and err.count("\n") == 1
+
+
+def test_compare_validates_every_file_before_running_any(tmp_path, capsys):
+    good = tmp_path / "good.toml"
+    good.write_text("# fine\n[simulation]\nduration = 0.2\n")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("# bad\n" + ev('kind = "earthquake"\nstart = 1.0'))
+    assert main(["compare", str(good), str(bad), "--out", str(tmp_path / "out")]) == 2
+    assert "bad.toml: events.0.kind" in capsys.readouterr().err
+    assert not (tmp_path / "out" / "good").exists()
+
+
+@pytest.mark.parametrize("name, text, needle", [CASES[i] for i in (0, 24, 31, 42)], ids=lambda x: str(x)[:20])
+def test_no_traceback_from_a_subprocess(name, text, needle, tmp_path):
+    f = tmp_path / f"{name}.toml"
+    f.write_text(f"# bad scenario: {name}\n" + text, encoding="utf-8")
+    p = subprocess.run([sys.executable, "-m", "pantilt_mj.cli", "run", str(f), "--out", str(tmp_path / "out")],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2, p.stderr
+    assert "Traceback" not in p.stderr and p.stderr.count("\n") == 1
+    assert str(f) in p.stderr and needle in p.stderr
