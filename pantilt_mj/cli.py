@@ -436,9 +436,9 @@ def cmd_compare(args: argparse.Namespace) -> int:
                     write_json(out / "compare.json", summary)
                     if rec is not None:
                         rec.finish(summary)
+                    entries.append(robustness_entry(sc, summary, interrupted=True))
                 if rec is not None:
                     rec.close()
-                    entries.append(robustness_entry(sc, summary, interrupted=True))
                 if multi and entries:
                     write_robustness(top, entries)
                 print("interrupted", file=sys.stderr)

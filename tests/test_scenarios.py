@@ -1,0 +1,149 @@
+"""The scenario library end to end: every file's [expect] holds, the robustness table, divergence, Ctrl-C.
+
+Every file in scenarios/ runs here with ``compare --check`` (paper.toml in tests/test_cli.py): the whole
+library takes about a minute on 2 cores, well inside CI's 10 minutes, so no subset is needed.
+"""
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from pantilt_mj import runner
+from pantilt_mj.cli import main
+from pantilt_mj.loop import Action
+
+ROOT = Path(__file__).resolve().parent.parent
+LIBRARY = sorted(p for p in (ROOT / "scenarios").glob("*.toml") if p.name != "paper.toml")
+
+
+def test_library_is_complete():
+    names = {p.stem for p in LIBRARY}
+    assert {"payload_step", "friction_drift", "periodic_disturbance", "aperiodic_disturbance", "noisy_encoder",
+            "coarse_encoder", "encoder_dropout", "period_mismatch", "torque_limit", "unstable_gains"} <= names
+
+
+@pytest.mark.parametrize("path", LIBRARY, ids=[p.stem for p in LIBRARY])
+def test_scenario_expectations_hold(path, tmp_path, capsys):
+    code = main(["compare", str(path), "--check", "--out", str(tmp_path), "--force", "--no-record"])
+    out = capsys.readouterr()
+    assert code == 0, out.out + out.err
+    summary = json.loads((tmp_path / "compare.json").read_text())
+    assert summary["checks"] and all(c["passed"] for c in summary["checks"])
+    for v, m in summary["variants"].items():
+        assert m["status"] in ("completed", "diverged")
+        assert json.loads((tmp_path / v / "metrics.json").read_text())["events"] == m["events"]
+
+
+def test_unstable_gains_diverge_exit_3_with_time_reason_and_metrics(tmp_path, capsys):
+    path = ROOT / "scenarios" / "unstable_gains.toml"
+    assert main(["run", str(path), "--out", str(tmp_path), "--no-record"]) == 3
+    err = capsys.readouterr().err
+    assert "unstable_gains [afb]: diverged at t = " in err and "torque limit" in err
+    m = json.loads((tmp_path / "afb" / "metrics.json").read_text())
+    assert m["status"] == "diverged" and m["reason"] and 0 < m["t_end"] < 1.0
+    assert m["ticks"] == round(m["t_end"] * 1000) + 1
+    for ax in ("pan", "tilt"):
+        a = m["axes"][ax]
+        assert all(a[k] is not None for k in ("worst_e_deg", "rms_e_deg", "rms_tau", "J_hat", "Fs_hat"))
+    assert m["timing"]["wall_s"] > 0 and m["events"] == []
+
+
+def test_robustness_table_over_several_scenarios(tmp_path, capsys):
+    names = ("periodic_disturbance", "encoder_dropout", "unstable_gains")
+    files = [str(ROOT / "scenarios" / f"{n}.toml") for n in names]
+    code = main(["compare", *files, "--duration", "0.5", "--out", str(tmp_path), "--no-record", "--no-progress"])
+    out = capsys.readouterr().out
+    assert code == 0  # unstable_gains diverges as its [expect] says; nothing else diverges in 0.5 s
+    assert "Robustness:" in out and "Table 1." not in out
+    for name in names:
+        assert name in out and (tmp_path / name / "compare.json").is_file()
+    assert "diverged at 0.047 s" in out and "as expected" in out
+    rows = list(csv.DictReader((tmp_path / "robustness.csv").open()))
+    assert [r["variant"] for r in rows if r["scenario"] == names[0]] == ["afb", "no_afb", "afb_desired", "afb/no_afb"]
+    data = json.loads((tmp_path / "robustness.json").read_text())
+    assert [e["scenario"] for e in data["scenarios"]] == list(names)
+    first = data["scenarios"][0]
+    assert first["ratio_afb_over_no_afb"]["pan_rms_e_deg"] == pytest.approx(
+        first["variants"]["afb"]["pan_rms_e_deg"] / first["variants"]["no_afb"]["pan_rms_e_deg"])
+    assert data["scenarios"][2]["ratio_afb_over_no_afb"] is None  # diverged runs: no ratio
+    # encoder_dropout's first event (10 s) is past the shortened run: its window is empty, reported as n/a
+    assert data["scenarios"][1]["variants"]["afb"]["pan_rms_e_deg"] is None
+
+
+def _interrupt_at(monkeypatch, nth_run: int, tick: int) -> None:
+    """Ctrl-C (KeyboardInterrupt from an Action) at ``tick`` of the ``nth_run``-th run (1-based)."""
+    real = runner.compile_events
+    count = {"n": 0}
+
+    def ctrl_c(loop, k):  # noqa: ANN001
+        raise KeyboardInterrupt
+
+    def compile_events(*args, **kwargs):  # noqa: ANN002, ANN003
+        actions, dist = real(*args, **kwargs)
+        count["n"] += 1
+        if count["n"] == nth_run:
+            actions = [*actions, Action(tick=tick, apply=ctrl_c, label="Ctrl-C")]
+        return actions, dist
+
+    monkeypatch.setattr(runner, "compile_events", compile_events)
+
+
+def test_ctrl_c_in_a_multi_scenario_compare_keeps_every_result(tmp_path, capsys, monkeypatch):
+    files = [str(ROOT / "scenarios" / f) for f in ("torque_limit.toml", "payload_step.toml")]
+    _interrupt_at(monkeypatch, nth_run=5, tick=321)  # torque_limit has 3 variants: the 2nd of payload_step
+    code = main(["compare", *files, "--duration", "1.0", "--out", str(tmp_path), "--no-record", "--no-progress"])
+    err = capsys.readouterr().err
+    assert code == 130 and "interrupted" in err
+    done = json.loads((tmp_path / "torque_limit" / "compare.json").read_text())
+    assert set(done["variants"]) == {"afb", "no_afb", "afb_desired"} and "status" not in done
+    first = json.loads((tmp_path / "payload_step" / "afb" / "metrics.json").read_text())
+    assert first["status"] == "completed" and first["ticks"] == 1000
+    part = json.loads((tmp_path / "payload_step" / "no_afb" / "metrics.json").read_text())
+    assert part["status"] == "interrupted" and part["ticks"] == 321 and part["t_end"] == pytest.approx(0.320)
+    assert not (tmp_path / "payload_step" / "afb_desired").exists()
+    partial = json.loads((tmp_path / "payload_step" / "compare.json").read_text())
+    assert partial["status"] == "interrupted" and set(partial["variants"]) == {"afb", "no_afb"}
+    rob = json.loads((tmp_path / "robustness.json").read_text())
+    assert [e["status"] for e in rob["scenarios"]] == ["finished", "interrupted"]
+    assert list(csv.DictReader((tmp_path / "robustness.csv").open()))
+    assert not list(tmp_path.rglob("*.tmp"))
+
+
+def test_ctrl_c_in_run_writes_the_partial_metrics(tmp_path, capsys, monkeypatch):
+    _interrupt_at(monkeypatch, nth_run=1, tick=250)
+    path = ROOT / "scenarios" / "friction_drift.toml"
+    assert main(["run", str(path), "--out", str(tmp_path), "--no-record"]) == 130
+    assert "interrupted at t = 0.249 s" in capsys.readouterr().err
+    m = json.loads((tmp_path / "afb" / "metrics.json").read_text())
+    assert m["status"] == "interrupted" and m["ticks"] == 250 and m["reason"] == "interrupted by the user"
+    assert len(m["events"]) == 4
+
+
+@pytest.mark.skipif(os.name != "posix", reason="SIGINT to a child process")
+def test_sigint_to_a_compare_subprocess(tmp_path):
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "pantilt_mj.cli", "compare", str(ROOT / "scenarios" / "paper.toml"),
+           "--out", str(out), "--no-record", "--no-progress"]
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    first = out / "afb" / "metrics.json"
+    deadline = time.monotonic() + 120
+    while not first.exists() and p.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.02)
+    time.sleep(0.3)  # into the second variant's run
+    p.send_signal(signal.SIGINT)
+    stdout, stderr = p.communicate(timeout=60)
+    assert p.returncode == 130, stderr
+    assert "Traceback" not in stderr and "interrupted" in stderr
+    assert json.loads(first.read_text())["status"] == "completed"
+    for f in out.rglob("*.json"):
+        json.loads(f.read_text())  # every file written is whole
+    second = out / "no_afb" / "metrics.json"
+    assert second.is_file() and json.loads(second.read_text())["status"] in ("interrupted", "completed")
+    assert not list(out.rglob("*.tmp"))
