@@ -522,8 +522,9 @@ def cmd_validate(args: argparse.Namespace) -> int:
     for p in args.files:
         sc = load_scenario(p)
         for v in sc.variants:
-            build_loop(sc, v, duration=min(sc.simulation.duration, 1.0))  # builds plant, observer and law
-        print(f"{p}: ok ({', '.join(sc.variants)})")
+            build_loop(sc, v)  # builds plant, observer and law, and compiles the events over the whole run
+        n = len(sc.events)
+        print(f"{p}: ok ({', '.join(sc.variants)}" + (f"; {n} event{'s' * (n != 1)}" if n else "") + ")")
     return 0
 
 
