@@ -61,6 +61,7 @@ later event may change the same parameter again.
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Annotated, Literal, Union
@@ -491,8 +492,12 @@ def compile_events(
         tp = getattr(loop, "true_params", None)
         if tp is not None:
             vals = list(getattr(tp, field))
-            vals[_JOINTS.index(j)] = v
-            loop.true_params = tp.with_(**{field: tuple(vals)})  # type: ignore[attr-defined]
+            vals[_JOINTS.index(j)] = float(v)
+            # a copy with one field replaced; PlantParams' validation (~0.4 ms) is skipped: v is a
+            # validated, non-negative event value, and a drift writes it every 10 ms
+            new = copy.copy(tp)
+            object.__setattr__(new, field, tuple(vals))
+            loop.true_params = new  # type: ignore[attr-defined]
 
     def setter(res: tuple[str, ...]) -> _Setter:
         if res in setters:
