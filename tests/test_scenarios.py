@@ -147,3 +147,30 @@ def test_sigint_to_a_compare_subprocess(tmp_path):
     second = out / "no_afb" / "metrics.json"
     assert second.is_file() and json.loads(second.read_text())["status"] in ("interrupted", "completed")
     assert not list(out.rglob("*.tmp"))
+
+
+def test_progress_bar_goes_to_stderr_and_only_when_enabled(capsys):
+    from pantilt_mj.cli import _Progress
+
+    bar = _Progress(10.0, enabled=True)
+    on_chunk = bar.start("paper [afb]", 0.001)
+    on_chunk(None, 0, 4000)
+    bar.finish(10.0)
+    bar.say("a status line")
+    bar.close()
+    out, err = capsys.readouterr()
+    assert "sim s" in err and "paper [afb]" in err and "10/10" in err
+    assert out == "a status line\n"
+    off = _Progress(10.0, enabled=False)
+    assert off.start("x", 0.001) is None
+    off.say("plain")
+    off.close()
+    out, err = capsys.readouterr()
+    assert out == "plain\n" and err == ""
+
+
+def test_compare_shows_no_bar_when_stderr_is_not_a_tty(tmp_path, capsys):
+    path = ROOT / "scenarios" / "coarse_encoder.toml"
+    assert main(["compare", str(path), str(ROOT / "scenarios" / "unstable_gains.toml"), "--duration", "0.2",
+                 "--out", str(tmp_path), "--no-record"]) == 0
+    assert "sim s" not in capsys.readouterr().err
