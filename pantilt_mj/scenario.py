@@ -142,7 +142,7 @@ class Variant(_Section):
 class Check(_Section):
     """One expectation on compare.json: the value at ``metric`` lies in [min, max]."""
 
-    metric: str = Field(description="dotted path into compare.json, e.g. 'variants.afb.axes.pan.rms_e_deg' or 'ratios.pan.rms_e_deg'")
+    metric: str = Field(description="dotted path into compare.json, e.g. 'variants.afb.axes.pan.rms_e_deg', 'ratios.afb.tilt.from_first_event.rms_e_deg', or a list index 'variants.afb.axes.pan.rms_e_deg_per_period.-1'")
     min: float | None = Field(None, description="lowest value that passes (give min, max or both)")
     max: float | None = Field(None, description="highest value that passes")
     why: str = Field("", description="what the check protects")
