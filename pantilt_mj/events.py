@@ -489,7 +489,7 @@ def compile_events(
     setters: dict[tuple[str, ...], _Setter] = {}
 
     def true_update(loop: object, field: str, j: str, v: float) -> None:
-        tp = getattr(loop, "true_params", None)
+        tp = None if loop is None else loop.true_params
         if tp is not None:
             vals = list(getattr(tp, field))
             vals[_JOINTS.index(j)] = float(v)
@@ -497,7 +497,7 @@ def compile_events(
             # validated, non-negative event value, and a drift writes it every 10 ms
             new = copy.copy(tp)
             object.__setattr__(new, field, tuple(vals))
-            loop.true_params = new  # type: ignore[attr-defined]
+            loop.true_params = new
 
     def setter(res: tuple[str, ...]) -> _Setter:
         if res in setters:

@@ -23,6 +23,7 @@ import mujoco
 import numba
 import numpy as np
 
+from .dynamics import PlantParams
 from .encoder import Encoder, encoder_read
 from .hybrid import G_TAUMAX, HybridLaw, law_step
 from .observer import CascadedHGO, chgo_step
@@ -153,7 +154,9 @@ class ClosedLoop:
     over each tick, applied through ``qfrc_applied``. ``actions``: scenario
     events applied at their tick, before the tick runs (pantilt_mj.events).
     ``noise_always``: pre-draw encoder noise even when the configured noise
-    is 0 (an event raises it at runtime).
+    is 0 (an event raises it at runtime). ``true_params``: the plant's true
+    parameters (events keep it current) and ``reference_period``: the
+    trajectory's T, both for the metrics; the loop itself does not use them.
     """
 
     model: mujoco.MjModel
@@ -165,6 +168,8 @@ class ClosedLoop:
     disturbance: np.ndarray | None = None
     actions: Sequence[Action] = ()
     noise_always: bool = False
+    true_params: PlantParams | None = None
+    reference_period: float | None = None
     chunk_seconds: float = 0.1
     on_chunk: Callable[[Record, int, int], None] | None = None
     data: mujoco.MjData = field(init=False, repr=False)

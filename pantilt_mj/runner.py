@@ -19,7 +19,7 @@ from .dynamics import alpha_bounds
 from .encoder import Encoder, EncoderConfig
 from .errors import UserError
 from .events import compile_events, event_records, needs_noise
-from .hybrid import HybridLaw, LawConfig, gain_check
+from .hybrid import G_ALPHA, G_TAUMAX, HybridLaw, LawConfig, gain_check
 from .loop import ClosedLoop, RunResult
 from .metrics import compute_metrics, window_metrics
 from .observer import CascadedHGO, ObserverConfig
@@ -89,11 +89,10 @@ def build_loop(sc: Scenario, variant: str, seed: int | None = None, duration: fl
         actions, dist = compile_events(sc.events, model, law, enc, ticks, dt, seed, traj.period)
         loop = ClosedLoop(model=model, encoder=enc, observer=obs, law=law, desired=desired,
                           control_dt=dt, on_chunk=on_chunk, disturbance=dist, actions=actions,
-                          noise_always=needs_noise(sc.events))
+                          noise_always=needs_noise(sc.events), true_params=true,
+                          reference_period=traj.period)
     except UserError as exc:
         raise wrap(sc.path, exc) from None
-    loop.true_params = true
-    loop.trajectory = traj
     return loop
 
 
@@ -107,11 +106,11 @@ def run_variant(sc: Scenario, variant: str, seed: int | None = None, duration: f
     try:
         loop.run(q0)
     except KeyboardInterrupt:
-        wall = loop.wall_s = time.perf_counter() - t0
+        wall = time.perf_counter() - t0
         if getattr(loop, "result", None) is None:
             raise
         raise RunInterrupted(finish_variant(sc, variant, seed, loop, loop.result, wall)) from None
-    wall = loop.wall_s = time.perf_counter() - t0
+    wall = time.perf_counter() - t0
     return finish_variant(sc, variant, seed, loop, loop.result, wall)
 
 
@@ -127,8 +126,8 @@ def finish_variant(sc: Scenario, variant: str, seed: int, loop: ClosedLoop, resu
                    wall: float) -> VariantRun:
     """Metrics of a (possibly partial) run."""
     true = loop.true_params
-    m = compute_metrics(result.record, loop.trajectory.period, np.asarray(true.J), np.asarray(true.Fs),
-                        loop.law.gains[6])
+    m = compute_metrics(result.record, loop.reference_period, np.asarray(true.J), np.asarray(true.Fs),
+                        loop.law.gains[G_TAUMAX])
     v = sc.variants[variant]
     metrics: dict[str, object] = {
         "scenario": sc.name,
@@ -139,7 +138,7 @@ def finish_variant(sc: Scenario, variant: str, seed: int, loop: ClosedLoop, resu
         "status": result.status,
         "reason": result.reason,
         **m,
-        "alpha": loop.law.gains[5].tolist(),
+        "alpha": loop.law.gains[G_ALPHA].tolist(),
         "gain_check_33": gain_check(loop.law.config).to_dict(),
         "events": event_records(sc),
         # the criteria from the first event on (the whole run without events): what the stress did
