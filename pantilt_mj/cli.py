@@ -277,7 +277,7 @@ _ROB_COLS = [("pan", "worst_e_deg", "pan worst |e|°"), ("pan", "rms_e_deg", "pa
 
 
 def robustness_entry(sc: object, summary: dict, interrupted: bool = False) -> dict:
-    """One scenario's row group of the robustness table (JSON-ready): every variant, and AFB / no AFB."""
+    """One scenario's row group of the robustness table (JSON-ready): every variant, and each over no-AFB."""
     variants = {}
     for name, m in summary["variants"].items():
         variants[name] = {
@@ -286,24 +286,29 @@ def robustness_entry(sc: object, summary: dict, interrupted: bool = False) -> di
             **{f"{ax}_{c}": m["from_first_event"]["axes"][ax][c] for ax, c, _ in _ROB_COLS},
             **{f"whole_{ax}_{c}": m["axes"][ax][c] for ax, c, _ in _ROB_COLS},
         }
-    ratio = None
-    a, b = variants.get("afb"), variants.get("no_afb")
-    if a and b and a["status"] == b["status"] == "completed":
-        ratio = {f"{ax}_{c}": (None if a[f"{ax}_{c}"] is None or not b[f"{ax}_{c}"] else a[f"{ax}_{c}"] / b[f"{ax}_{c}"])
-                 for ax, c, _ in _ROB_COLS}
+    # every other variant over no-AFB; None unless both runs completed
+    ratios: dict[str, dict | None] = {}
+    b = variants.get("no_afb")
+    for name, a in variants.items():
+        if b is None or name == "no_afb":
+            continue
+        ratios[name] = None
+        if a["status"] == b["status"] == "completed":
+            ratios[name] = {f"{ax}_{c}": (None if a[f"{ax}_{c}"] is None or not b[f"{ax}_{c}"]
+                                          else a[f"{ax}_{c}"] / b[f"{ax}_{c}"]) for ax, c, _ in _ROB_COLS}
     checks = summary.get("checks")
     return {
         "scenario": sc.name, "file": str(sc.path), "description": sc.description,  # type: ignore[attr-defined]
         "events": len(sc.events),  # type: ignore[attr-defined]
         "t_from": min((e.start for e in sc.events), default=0.0),  # type: ignore[attr-defined]
         "status": "interrupted" if interrupted else "finished",
-        "variants": variants, "ratio_afb_over_no_afb": ratio,
+        "variants": variants, "ratios_over_no_afb": ratios,
         "checks_passed": None if checks is None else all(c["passed"] for c in checks),
     }
 
 
 def format_robustness(entries: list[dict]) -> str:
-    """The robustness table: scenario × variant × (worst and RMS e per axis, RMS τ, status), with AFB / no AFB."""
+    """The robustness table: scenario × variant × (worst and RMS e per axis, RMS τ, status), with ratios to no-AFB."""
     def cell(v: object) -> str:
         return "n/a" if v is None else f"{v:.3f}"
 
@@ -313,7 +318,7 @@ def format_robustness(entries: list[dict]) -> str:
             + "  status")
     lines = ["Robustness: worst-case |e| and RMS e (deg, true error q_d − q) and RMS τ (N·m) per axis, from the "
              "scenario's first event on ('from s'; 0 without events).",
-             "ratio = with AFB / without AFB (below 1: AFB better; n/a unless both runs completed).",
+             "'÷ V' rows: variant V / no_afb (below 1: V better than without AFB; n/a unless both runs completed).",
              head, "-" * len(head)]
     for e in entries:
         first = True
@@ -327,10 +332,9 @@ def format_robustness(entries: list[dict]) -> str:
             lines.append(f"{lead}  {name:<{vw}}" + "".join(f"{cell(v[f'{ax}_{c}']):>16}" for ax, c, _ in _ROB_COLS)
                          + f"  {st}")
             first = False
-        if "afb" in e["variants"] and "no_afb" in e["variants"]:
-            r = e["ratio_afb_over_no_afb"] or {}
-            lines.append(f"{'':<{sw}}  {'':>6}  {'ratio':<{vw}}"
-                         + "".join(f"{cell(r.get(f'{ax}_{c}')):>16}" for ax, c, _ in _ROB_COLS))
+        for name, r in e["ratios_over_no_afb"].items():
+            lines.append(f"{'':<{sw}}  {'':>6}  {'÷ ' + name:<{vw}}"
+                         + "".join(f"{cell((r or {}).get(f'{ax}_{c}')):>16}" for ax, c, _ in _ROB_COLS))
     return "\n".join(lines)
 
 
@@ -348,10 +352,10 @@ def write_robustness(folder: Path, entries: list[dict]) -> list[Path]:
         for name, v in e["variants"].items():
             w.writerow([e["scenario"], name, v["label"], v["afb"], v["status"], v["t_end"], v["reason"], e["t_from"],
                         *("" if v[k] is None else v[k] for k in keys + whole)])
-        r = e["ratio_afb_over_no_afb"]
-        if r is not None:
-            w.writerow([e["scenario"], "afb/no_afb", "ratio with AFB / without AFB", "", "", "", "", e["t_from"],
-                        *("" if r[k] is None else r[k] for k in keys)] + [""] * len(whole))
+        for name, r in e["ratios_over_no_afb"].items():
+            if r is not None:
+                w.writerow([e["scenario"], f"{name}/no_afb", f"ratio {name} / no_afb", "", "", "", "", e["t_from"],
+                            *("" if r[k] is None else r[k] for k in keys)] + [""] * len(whole))
     js, cs = folder / "robustness.json", folder / "robustness.csv"
     cols = {k: f"{h}, from t_from" for k, (_, _, h) in zip(keys, _ROB_COLS)}
     cols.update({f"whole_{k}": f"{h}, whole run" for k, (_, _, h) in zip(keys, _ROB_COLS)})

@@ -66,13 +66,15 @@ def test_robustness_table_over_several_scenarios(tmp_path, capsys):
         assert name in out and (tmp_path / name / "compare.json").is_file()
     assert "diverged at 0.047 s" in out and "as expected" in out
     rows = list(csv.DictReader((tmp_path / "robustness.csv").open()))
-    assert [r["variant"] for r in rows if r["scenario"] == names[0]] == ["afb", "no_afb", "afb_desired", "afb/no_afb"]
+    assert [r["variant"] for r in rows if r["scenario"] == names[0]] == ["afb", "no_afb", "afb_desired",
+                                                                         "afb/no_afb", "afb_desired/no_afb"]
     data = json.loads((tmp_path / "robustness.json").read_text())
     assert [e["scenario"] for e in data["scenarios"]] == list(names)
     first = data["scenarios"][0]
-    assert first["ratio_afb_over_no_afb"]["pan_rms_e_deg"] == pytest.approx(
-        first["variants"]["afb"]["pan_rms_e_deg"] / first["variants"]["no_afb"]["pan_rms_e_deg"])
-    assert data["scenarios"][2]["ratio_afb_over_no_afb"] is None  # diverged runs: no ratio
+    for v in ("afb", "afb_desired"):
+        assert first["ratios_over_no_afb"][v]["pan_rms_e_deg"] == pytest.approx(
+            first["variants"][v]["pan_rms_e_deg"] / first["variants"]["no_afb"]["pan_rms_e_deg"])
+    assert data["scenarios"][2]["ratios_over_no_afb"]["afb"] is None  # diverged runs: no ratio
     # encoder_dropout's first event (10 s) is past the shortened run: its window is empty, reported as n/a
     assert data["scenarios"][1]["variants"]["afb"]["pan_rms_e_deg"] is None
 
