@@ -327,6 +327,14 @@ def _initial(y0: np.ndarray | None, n: int) -> np.ndarray:
     return y0
 
 
+def _start_at(x: np.ndarray, out: np.ndarray, y0: np.ndarray) -> None:
+    """An observer state at position ``y0`` with every derivative 0, and its outputs."""
+    x[:] = 0.0
+    x[:, 0] = y0
+    out[:] = 0.0
+    out[0] = y0
+
+
 def _as_input(y: np.ndarray, n: int) -> np.ndarray:
     y = np.ascontiguousarray(y, dtype=np.float64)
     if y.shape != (n,):
@@ -396,11 +404,7 @@ class CascadedHGO:
 
     def reset(self, y0: np.ndarray | None = None) -> None:
         """Start at the first reading ``y0`` (rad) with zero velocity and acceleration (no peaking)."""
-        y0 = _initial(y0, self.n)
-        self.x[:] = 0.0
-        self.x[:, 0] = y0
-        self.out[:] = 0.0
-        self.out[0] = y0
+        _start_at(self.x, self.out, _initial(y0, self.n))
 
     def update(self, y: np.ndarray) -> np.ndarray:
         """Advance one tick with reading ``y`` (rad, ``(n,)``); returns :attr:`out` ``(3, n)``."""
@@ -434,11 +438,7 @@ class HighGainObserver:
 
     def reset(self, y0: np.ndarray | None = None) -> None:
         """Start at ``y0`` (rad) with zero velocity."""
-        y0 = _initial(y0, self.n)
-        self.x[:] = 0.0
-        self.x[:, 0] = y0
-        self.out[:] = 0.0
-        self.out[0] = y0
+        _start_at(self.x, self.out, _initial(y0, self.n))
         self.out[2] = np.nan
 
     def update(self, y: np.ndarray) -> np.ndarray:
