@@ -14,7 +14,6 @@ import time
 from pathlib import Path
 
 import mujoco
-import numpy as np
 
 from pantilt_mj.loop import installed_control
 from pantilt_mj.runner import build_loop

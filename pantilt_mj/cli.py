@@ -8,16 +8,15 @@ not hold; 2 bad input (one line on stderr, nothing already written lost);
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
-import tempfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
 
 from .errors import UserError
+from .report import format_robustness, format_tables, robustness_entry, write_json, write_robustness
 
 EXIT_CHECK, EXIT_USAGE, EXIT_DIVERGED, EXIT_INTERRUPTED = 1, 2, 3, 130
 
@@ -27,21 +26,6 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message: str) -> None:  # type: ignore[override]
         raise UserError(f"{self.prog}: {message}")
-
-
-def write_json(path: Path, obj: object) -> None:
-    """Write JSON atomically: a temporary file in the same folder, renamed into place."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        os.fchmod(fd, 0o644)
-        with os.fdopen(fd, "w") as f:
-            json.dump(obj, f, indent=2, allow_nan=False)
-            f.write("\n")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def _prepare_out(paths: Sequence[Path], force: bool) -> None:
@@ -168,7 +152,7 @@ def _log_run(rec, root: str, vr) -> None:  # noqa: ANN001
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from .runner import finish_variant, run_variant
+    from .runner import run_variant
     from .scenario import load_scenario
 
     sc = load_scenario(args.scenario)
@@ -202,30 +186,6 @@ def cmd_run(args: argparse.Namespace) -> int:
     _print_status(sc.name, variant, vr.metrics)
     print(f"wrote {out / 'metrics.json'}" + ("" if rec is None else f" and {out / 'run.rrd'}"))
     return _exit_for(vr.metrics["status"])
-
-
-def format_tables(summary: dict, labels: dict[str, str]) -> str:
-    """Tables 1 and 2 in the paper's layout: our variants, then the paper's two columns, and ratios."""
-    names = list(summary["variants"])
-    crit = [("worst_e_deg", "Absolute worst case error (deg)"), ("rms_e_deg", "RMS position error (deg)"),
-            ("rms_tau", "RMS control input (N·m)")]
-    lines = []
-    for num, ax in ((1, "pan"), (2, "tilt")):
-        lines.append(f"Table {num}. {ax.capitalize()} axis performance specification")
-        heads = [f"ours: {labels.get(n, n)}" for n in names] + ["paper: with AFB", "paper: without AFB"]
-        w = max(18, *(len(h) for h in heads))
-        lines.append(f"  {'criterion':<34}" + "".join(f"{h:>{w + 2}}" for h in heads))
-        for key, text in crit:
-            vals = [summary["variants"][n]["axes"][ax][key] for n in names]
-            p = summary["paper"][ax][key]
-            cells = [("n/a" if v is None else f"{v:.3f}") for v in vals] + [f"{p['afb']:.2f}", f"{p['no_afb']:.2f}"]
-            lines.append(f"  {text:<34}" + "".join(f"{c:>{w + 2}}" for c in cells))
-        for n, per_axis in summary["ratios"].items():
-            parts = [f"{key} {'n/a' if per_axis[ax][key] is None else format(per_axis[ax][key], '.2f')}"
-                     f" (paper {summary['paper'][ax][key]['ratio']:.2f})" for key, _ in crit]
-            lines.append(f"  ratio {labels.get(n, n)} / without AFB: " + ", ".join(parts))
-        lines.append("")
-    return "\n".join(lines)
 
 
 class _Progress:
@@ -269,102 +229,6 @@ class _Progress:
         if self.bar is not None:
             self.bar.close()
             self.bar = None
-
-
-_ROB_COLS = [("pan", "worst_e_deg", "pan worst |e|°"), ("pan", "rms_e_deg", "pan RMS e°"), ("pan", "rms_tau", "pan RMS τ"),
-             ("tilt", "worst_e_deg", "tilt worst |e|°"), ("tilt", "rms_e_deg", "tilt RMS e°"),
-             ("tilt", "rms_tau", "tilt RMS τ")]
-
-
-def robustness_entry(sc: object, summary: dict, interrupted: bool = False) -> dict:
-    """One scenario's row group of the robustness table (JSON-ready): every variant, and each over no-AFB."""
-    variants = {}
-    for name, m in summary["variants"].items():
-        variants[name] = {
-            "label": m["label"], "afb": m["afb"], "status": m["status"], "t_end": m["t_end"], "reason": m["reason"],
-            "expected_status": sc.expect.status_for(name),  # type: ignore[attr-defined]
-            **{f"{ax}_{c}": m["from_first_event"]["axes"][ax][c] for ax, c, _ in _ROB_COLS},
-            **{f"whole_{ax}_{c}": m["axes"][ax][c] for ax, c, _ in _ROB_COLS},
-        }
-    # every other variant over no-AFB; None unless both runs completed
-    ratios: dict[str, dict | None] = {}
-    b = variants.get("no_afb")
-    for name, a in variants.items():
-        if b is None or name == "no_afb":
-            continue
-        ratios[name] = None
-        if a["status"] == b["status"] == "completed":
-            ratios[name] = {f"{ax}_{c}": (None if a[f"{ax}_{c}"] is None or not b[f"{ax}_{c}"]
-                                          else a[f"{ax}_{c}"] / b[f"{ax}_{c}"]) for ax, c, _ in _ROB_COLS}
-    checks = summary.get("checks")
-    return {
-        "scenario": sc.name, "file": str(sc.path), "description": sc.description,  # type: ignore[attr-defined]
-        "events": len(sc.events),  # type: ignore[attr-defined]
-        "t_from": min((e.start for e in sc.events), default=0.0),  # type: ignore[attr-defined]
-        "status": "interrupted" if interrupted else "finished",
-        "variants": variants, "ratios_over_no_afb": ratios,
-        "checks_passed": None if checks is None else all(c["passed"] for c in checks),
-    }
-
-
-def format_robustness(entries: list[dict]) -> str:
-    """The robustness table: scenario × variant × (worst and RMS e per axis, RMS τ, status), with ratios to no-AFB."""
-    def cell(v: object) -> str:
-        return "n/a" if v is None else f"{v:.3f}"
-
-    sw = max([8] + [len(e["scenario"]) for e in entries])
-    vw = max([7] + [len(v) for e in entries for v in e["variants"]])
-    head = (f"{'scenario':<{sw}}  {'from s':>6}  {'variant':<{vw}}" + "".join(f"{h:>16}" for _, _, h in _ROB_COLS)
-            + "  status")
-    lines = ["Robustness: worst-case |e| and RMS e (deg, true error q_d − q) and RMS τ (N·m) per axis, from the "
-             "scenario's first event on ('from s'; 0 without events).",
-             "'÷ V' rows: variant V / no_afb (below 1: V better than without AFB; n/a unless both runs completed).",
-             head, "-" * len(head)]
-    for e in entries:
-        first = True
-        for name, v in e["variants"].items():
-            st = v["status"]
-            if st != "completed":
-                st += f" at {v['t_end']:.3f} s" + (f" ({v['reason']})" if v["reason"] else "")
-            if v["status"] == v["expected_status"] == "diverged":
-                st += ", as expected"
-            lead = f"{e['scenario']:<{sw}}  {e['t_from']:>6.2f}" if first else f"{'':<{sw}}  {'':>6}"
-            lines.append(f"{lead}  {name:<{vw}}" + "".join(f"{cell(v[f'{ax}_{c}']):>16}" for ax, c, _ in _ROB_COLS)
-                         + f"  {st}")
-            first = False
-        for name, r in e["ratios_over_no_afb"].items():
-            lines.append(f"{'':<{sw}}  {'':>6}  {'÷ ' + name:<{vw}}"
-                         + "".join(f"{cell((r or {}).get(f'{ax}_{c}')):>16}" for ax, c, _ in _ROB_COLS))
-    return "\n".join(lines)
-
-
-def write_robustness(folder: Path, entries: list[dict]) -> list[Path]:
-    """robustness.json (the entries) and robustness.csv (one row per scenario and variant, plus ratio rows)."""
-    import csv
-    import io
-
-    keys = [f"{ax}_{c}" for ax, c, _ in _ROB_COLS]
-    whole = [f"whole_{k}" for k in keys]
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(["scenario", "variant", "label", "afb", "status", "t_end", "reason", "t_from", *keys, *whole])
-    for e in entries:
-        for name, v in e["variants"].items():
-            w.writerow([e["scenario"], name, v["label"], v["afb"], v["status"], v["t_end"], v["reason"], e["t_from"],
-                        *("" if v[k] is None else v[k] for k in keys + whole)])
-        for name, r in e["ratios_over_no_afb"].items():
-            if r is not None:
-                w.writerow([e["scenario"], f"{name}/no_afb", f"ratio {name} / no_afb", "", "", "", "", e["t_from"],
-                            *("" if r[k] is None else r[k] for k in keys)] + [""] * len(whole))
-    js, cs = folder / "robustness.json", folder / "robustness.csv"
-    cols = {k: f"{h}, from t_from" for k, (_, _, h) in zip(keys, _ROB_COLS)}
-    cols.update({f"whole_{k}": f"{h}, whole run" for k, (_, _, h) in zip(keys, _ROB_COLS)})
-    write_json(js, {"columns": cols, "scenarios": entries})
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".robustness.csv.", suffix=".tmp")
-    with os.fdopen(fd, "w") as f:
-        f.write(buf.getvalue())
-    os.replace(tmp, cs)
-    return [cs, js]
 
 
 def _print_scenario(sc: object, summary: dict, runs: dict, out: Path) -> None:

@@ -14,8 +14,7 @@ is included so that the model matches the MJCF exactly.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields, replace
-from typing import Literal
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
