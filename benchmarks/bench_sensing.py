@@ -24,23 +24,17 @@ from pantilt_mj.observer import CascadedHGO, ObserverConfig, chgo_step
 from pantilt_mj.trajectory import PaperTrajectory
 
 
-@njit
-def _njit_loop(q, params, noise, buf, head, y, Ad, Bd, x, out):  # pragma: no cover - benchmark
-    acc = 0.0
-    for k in range(q.shape[0]):
-        encoder_read(q[k], params, noise[k], buf, head, y)
-        chgo_step(Ad, Bd, x, y, out)
-        acc += out[2, 0]
-    return acc
-
-
 def _python_loop(q, params, noise, buf, head, y, Ad, Bd, x, out) -> float:
+    """encoder_read + chgo_step for every row of q; the same loop compiled is _njit_loop."""
     acc = 0.0
     for k in range(q.shape[0]):
         encoder_read(q[k], params, noise[k], buf, head, y)
         chgo_step(Ad, Bd, x, y, out)
         acc += out[2, 0]
     return acc
+
+
+_njit_loop = njit(_python_loop)
 
 
 def _wrapper_loop(enc: Encoder, obs: CascadedHGO, q: np.ndarray, noise: np.ndarray) -> float:

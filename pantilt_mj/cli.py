@@ -86,10 +86,16 @@ def _exit_for(status: str) -> int:
     return EXIT_DIVERGED if status == "diverged" else 0
 
 
-def _print_status(name: str, variant: str, metrics: dict) -> None:
+def _status_line(name: str, variant: str, metrics: dict) -> str:
+    """``name [variant]: status``, with the time and reason when it did not complete."""
     st = metrics["status"]
     extra = f" at t = {metrics['t_end']:.3f} s: {metrics['reason']}" if st != "completed" else ""
-    print(f"{name} [{variant}]: {st}{extra}", file=sys.stderr if st != "completed" else sys.stdout)
+    return f"{name} [{variant}]: {st}{extra}"
+
+
+def _print_status(name: str, variant: str, metrics: dict) -> None:
+    completed = metrics["status"] == "completed"
+    print(_status_line(name, variant, metrics), file=sys.stdout if completed else sys.stderr)
 
 
 def _recorder(args: argparse.Namespace, sc, path: Path, roots: list[str], variant: str | None):  # noqa: ANN001
@@ -286,9 +292,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
                     write_json(out / v / "metrics.json", vr.metrics)
                     _log_run(rec, v, vr)
                     if not multi or vr.metrics["status"] != "completed":
-                        st = vr.metrics["status"]
-                        extra = f" at t = {vr.metrics['t_end']:.3f} s: {vr.metrics['reason']}" if st != "completed" else ""
-                        progress.say(f"{sc.name} [{v}]: {st}{extra}", err=st != "completed")
+                        progress.say(_status_line(sc.name, v, vr.metrics), err=vr.metrics["status"] != "completed")
             except KeyboardInterrupt as exc:
                 partial = getattr(exc, "partial", None)
                 progress.close()
