@@ -28,9 +28,9 @@ from pathlib import Path
 
 import mujoco
 
-from pantilt_mj.loop import installed_control
+from pantilt_mj.sim.loop import installed_control
 from pantilt_mj.runner import build_loop
-from pantilt_mj.scenario import Scenario, load_scenario
+from pantilt_mj.scenario.schema import Scenario, load_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 

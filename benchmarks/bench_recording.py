@@ -15,9 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from pantilt_mj.plant import load_model
-from pantilt_mj.record import FIELDS, Record
-from pantilt_mj.recording import Recorder, write_recording
+from pantilt_mj.plant.model import load_model
+from pantilt_mj.sim.record import FIELDS, Record
+from pantilt_mj.output.recording import Recorder, write_recording
 from pantilt_mj.trajectory import PaperTrajectory
 
 TRUE = {"J": np.array([2.7, 1.5]), "Fs": np.array([3.1, 0.4])}

@@ -19,8 +19,8 @@ import numba
 import numpy as np
 from numba import njit
 
-from pantilt_mj.encoder import Encoder, EncoderConfig, encoder_read
-from pantilt_mj.observer import CascadedHGO, ObserverConfig, chgo_step
+from pantilt_mj.sensing.encoder import Encoder, EncoderConfig, encoder_read
+from pantilt_mj.sensing.observer import CascadedHGO, ObserverConfig, chgo_step
 from pantilt_mj.trajectory import PaperTrajectory
 
 

@@ -25,10 +25,10 @@ import time
 from pathlib import Path
 
 from pantilt_mj.runner import run_variant
-from pantilt_mj.scenario import load_scenario
-from pantilt_mj.sweep_engine import execute
-from pantilt_mj.sweep_spec import load_sweep
-from pantilt_mj.sweep_store import open_store, read_rows
+from pantilt_mj.scenario.schema import load_scenario
+from pantilt_mj.sweep.engine import execute
+from pantilt_mj.sweep.spec import load_sweep
+from pantilt_mj.sweep.store import open_store, read_rows
 
 ROOT = Path(__file__).resolve().parent.parent
 

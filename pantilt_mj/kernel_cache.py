@@ -16,29 +16,35 @@ import hashlib
 import os
 from pathlib import Path
 
-__all__ = ["KERNEL_MODULES", "ensure_fresh"]
+__all__ = ["kernel_modules", "ensure_fresh"]
 
-# Every module with ``cache=True`` kernels; any of them may be inlined into the tick.
-KERNEL_MODULES = ("encoder", "observer", "hybrid", "baselines", "control", "loop", "engine")
 STAMP = "kernels.sha256"
+_MARK = "cache=True"
 
 
-def _digest(pkg: Path) -> str:
+def kernel_modules(pkg: Path) -> list[Path]:
+    """Every module of ``pkg`` (relative path, sorted) with a ``cache=True`` numba kernel: derived
+    from the sources, so a new kernel module is guarded without editing a list; any of them may be
+    inlined into the tick."""
+    return sorted(f.relative_to(pkg) for f in pkg.rglob("*.py")
+                  if "__pycache__" not in f.parts and _MARK in f.read_text(encoding="utf-8"))
+
+
+def _digest(pkg: Path, modules: list[Path]) -> str:
     h = hashlib.sha256()
-    for name in KERNEL_MODULES:
-        f = pkg / f"{name}.py"
-        h.update(name.encode())
-        h.update(f.read_bytes() if f.is_file() else b"")
+    for rel in modules:
+        h.update(rel.as_posix().encode())
+        h.update((pkg / rel).read_bytes())
     return h.hexdigest()
 
 
-def _cache_dirs(pkg: Path) -> list[Path]:
-    """Where numba keeps this package's kernels: ``__pycache__`` beside the sources, or
-    under ``NUMBA_CACHE_DIR`` when that is set (the sources' path mirrored below it)."""
-    dirs = [pkg / "__pycache__"]
+def _cache_dirs(pkg: Path, rel: Path) -> list[Path]:
+    """Where numba keeps the kernels of module ``rel``: ``__pycache__`` beside its source, or under
+    ``NUMBA_CACHE_DIR`` when that is set (the sources' path mirrored below it)."""
+    dirs = [(pkg / rel).parent / "__pycache__"]
     root = os.environ.get("NUMBA_CACHE_DIR")
     if root:
-        dirs += [d for d in Path(root).rglob(pkg.name) if d.is_dir()]
+        dirs += [d / rel.parent for d in Path(root).rglob(pkg.name) if d.is_dir()]
     return dirs
 
 
@@ -47,7 +53,8 @@ def ensure_fresh(pkg: Path | None = None) -> bool:
     changed since they were stored; return True when it deleted them. Best effort: a folder
     that cannot be written is left alone (numba then cannot cache there either)."""
     pkg = Path(__file__).resolve().parent if pkg is None else pkg
-    digest = _digest(pkg)
+    modules = kernel_modules(pkg)
+    digest = _digest(pkg, modules)
     stamp = pkg / "__pycache__" / STAMP
     try:
         if stamp.read_text().strip() == digest:
@@ -55,9 +62,9 @@ def ensure_fresh(pkg: Path | None = None) -> bool:
     except OSError:
         pass
     try:
-        for d in _cache_dirs(pkg):
-            for name in KERNEL_MODULES:
-                for f in [*d.glob(f"{name}.*.nbi"), *d.glob(f"{name}.*.nbc")]:
+        for rel in modules:
+            for d in _cache_dirs(pkg, rel):
+                for f in [*d.glob(f"{rel.stem}.*.nbi"), *d.glob(f"{rel.stem}.*.nbc")]:
                     f.unlink(missing_ok=True)
         stamp.parent.mkdir(exist_ok=True)
         tmp = stamp.with_name(f".{STAMP}.{os.getpid()}")

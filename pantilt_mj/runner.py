@@ -15,19 +15,19 @@ from typing import Callable
 import numpy as np
 
 from . import __version__
-from .dynamics import alpha_bounds
-from .encoder import Encoder, EncoderConfig
+from .plant.dynamics import alpha_bounds
+from .sensing.encoder import Encoder, EncoderConfig
 from .errors import UserError
-from .events import compile_events, event_records, needs_noise
-from .control import KIND_USER, KINDS, BaselineLaw, ControllerContext, UserLaw, baseline_gains, load_user_controller
-from .dynamics import inertia
-from .hybrid import G_ALPHA, G_TAUMAX, HybridLaw, LawConfig, gain_check
-from .loop import ClosedLoop, RunResult
-from .metrics import compute_metrics, window_metrics
-from .observer import CascadedHGO, ObserverConfig
-from .plant import cogging_params, load_model, read_params, torque_limits
-from .record import Record
-from .scenario import Scenario, wrap
+from .sim.events import compile_events, event_records, needs_noise
+from .control.base import KIND_USER, KINDS, BaselineLaw, ControllerContext, UserLaw, baseline_gains, load_user_controller
+from .plant.dynamics import inertia
+from .control.hybrid import G_ALPHA, G_TAUMAX, HybridLaw, LawConfig, gain_check
+from .sim.loop import ClosedLoop, RunResult
+from .sim.metrics import compute_metrics, window_metrics
+from .sensing.observer import CascadedHGO, ObserverConfig
+from .plant.model import cogging_params, load_model, read_params, torque_limits
+from .sim.record import Record
+from .scenario.schema import Scenario, wrap
 from .trajectory import PaperTrajectory
 
 __all__ = ["VariantRun", "RunInterrupted", "build_loop", "run_variant", "finish_variant", "compare_summary",

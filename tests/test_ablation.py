@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from pantilt_mj.cli import main
+from pantilt_mj.cli.app import main
 
 SCENARIO = """# attribution on a short run
 [simulation]

@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from pantilt_mj.cli import main
+from pantilt_mj.cli.app import main
 
 SIM10 = "[simulation]\nduration = 10.0\n"
 

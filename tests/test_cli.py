@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from pantilt_mj.cli import main
+from pantilt_mj.cli.app import main
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER = str(ROOT / "scenarios" / "paper.toml")

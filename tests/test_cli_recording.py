@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 from test_recording import properties, series, verify
 
-from pantilt_mj.cli import main
+from pantilt_mj.cli.app import main
 from pantilt_mj.runner import run_variant
-from pantilt_mj.scenario import load_scenario
+from pantilt_mj.scenario.schema import load_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER = ROOT / "scenarios" / "paper.toml"

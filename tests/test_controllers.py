@@ -15,10 +15,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pantilt_mj.control import KINDS
+from pantilt_mj.control.base import KINDS
 from pantilt_mj.errors import ScenarioError
 from pantilt_mj.runner import build_loop
-from pantilt_mj.scenario import load_scenario
+from pantilt_mj.scenario.schema import load_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLE = ROOT / "examples" / "custom_controller.toml"

@@ -13,7 +13,7 @@ DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md")), *sorted((ROOT
 OUTSIDE = ("../shared", "shared/paper", "paper-notes", "DESIGN.md", "EXAMPLES.md")
 
 
-@pytest.mark.parametrize("path", [p for p in DOCS + sorted((ROOT / "pantilt_mj").glob("*.py")) if p.is_file()],
+@pytest.mark.parametrize("path", [p for p in DOCS + sorted((ROOT / "pantilt_mj").rglob("*.py")) if p.is_file()],
                          ids=lambda p: str(p.relative_to(ROOT)))
 def test_nothing_points_outside_the_repository(path):
     text = path.read_text(encoding="utf-8", errors="replace")

@@ -7,7 +7,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from pantilt_mj.plant import drive_joint, encoder_qadr, is_compliant, load_model, read_params
+from pantilt_mj.plant.model import drive_joint, encoder_qadr, is_compliant, load_model, read_params
 
 
 def _ids(m: mujoco.MjModel, joint: str) -> tuple[int, int]:
@@ -98,7 +98,7 @@ def test_torque_constant_scale_is_the_gear() -> None:
 
 
 def _scenario(**plant):
-    from pantilt_mj.scenario import load_scenario
+    from pantilt_mj.scenario.schema import load_scenario
 
     sc = load_scenario("scenarios/paper.toml")
     return sc.model_copy(update={"plant": sc.plant.model_copy(update=plant)})
@@ -135,8 +135,8 @@ def test_cogging_and_motor_side_encoder_in_the_loop() -> None:
 
 
 def test_a_compliant_run_records_the_link_joints(tmp_path) -> None:
-    from pantilt_mj.cli import main
-    from pantilt_mj.recording import model_joints
+    from pantilt_mj.cli.app import main
+    from pantilt_mj.output.recording import model_joints
 
     m = load_model(None, {"stiffness": [3.0e4, 1.0e4]})
     assert model_joints(m)[1] == ["pan", "tilt"]  # the rotor hinges are not record columns

@@ -4,8 +4,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from pantilt_mj import dynamics as dy
-from pantilt_mj.plant import load_model, read_params
+from pantilt_mj.plant import dynamics as dy
+from pantilt_mj.plant.model import load_model, read_params
 from pantilt_mj.trajectory import PaperTrajectory
 
 

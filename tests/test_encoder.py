@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from pantilt_mj.encoder import (
+from pantilt_mj.sensing.encoder import (
     ENC_CPR,
     ENC_HOLD,
     ENC_NOISE,

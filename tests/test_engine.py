@@ -7,11 +7,11 @@ import mujoco
 import numpy as np
 import pytest
 
-from pantilt_mj import engine
-from pantilt_mj.encoder import ENC_CPR
-from pantilt_mj.loop import Action
+from pantilt_mj.sim import engine
+from pantilt_mj.sensing.encoder import ENC_CPR
+from pantilt_mj.sim.loop import Action
 from pantilt_mj.runner import build_loop, compare_summary, run_variant
-from pantilt_mj.scenario import Scenario, load_scenario
+from pantilt_mj.scenario.schema import Scenario, load_scenario
 
 LIBRARY = sorted((Path(__file__).resolve().parent.parent / "scenarios").glob("*.toml"))
 ENGINES = ("python", "compiled")

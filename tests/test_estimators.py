@@ -8,10 +8,10 @@ import math
 import numpy as np
 import pytest
 
-from pantilt_mj.encoder import EncoderConfig
+from pantilt_mj.sensing.encoder import EncoderConfig
 from pantilt_mj.errors import UserError
-from pantilt_mj.estimators import EstimatorReport, estimator_report, format_report
-from pantilt_mj.observer import ObserverConfig
+from pantilt_mj.sensing.estimators import EstimatorReport, estimator_report, format_report
+from pantilt_mj.sensing.observer import ObserverConfig
 
 DT = 1e-3
 

@@ -6,12 +6,12 @@ import mujoco
 import numpy as np
 import pytest
 
-from pantilt_mj.encoder import ENC_NOISE
-from pantilt_mj.events import DRIFT_UPDATE_S, event_records, event_spans
-from pantilt_mj.hybrid import G_TAUMAX
-from pantilt_mj.loop import Action
+from pantilt_mj.sensing.encoder import ENC_NOISE
+from pantilt_mj.sim.events import DRIFT_UPDATE_S, event_records, event_spans
+from pantilt_mj.control.hybrid import G_TAUMAX
+from pantilt_mj.sim.loop import Action
 from pantilt_mj.runner import build_loop, run_variant
-from pantilt_mj.scenario import Scenario
+from pantilt_mj.scenario.schema import Scenario
 
 TWO_PI = 2.0 * math.pi
 

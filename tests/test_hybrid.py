@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from pantilt_mj.errors import UserError
-from pantilt_mj.hybrid import HybridLaw, LawConfig, gain_check
+from pantilt_mj.control.hybrid import HybridLaw, LawConfig, gain_check
 
 DT = 1e-3
 
@@ -214,7 +214,7 @@ def test_q_filter_of_a_constant_memory_is_identity():
 
 
 def test_q_filter_is_zero_phase_and_low_pass():
-    from pantilt_mj.hybrid import q_filter_taps
+    from pantilt_mj.control.hybrid import q_filter_taps
 
     fs, fc, ticks = 1000.0, 5.0, 1000.4
     taps, first = q_filter_taps(fc, 1 / fs, ticks)

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from pantilt_mj.cli import main
+from pantilt_mj.cli.app import main
 from pantilt_mj.errors import ScenarioError
 from pantilt_mj.library import model_file, resolve_scenario, scenario_dir, shipped_scenarios
 

@@ -1,4 +1,4 @@
-"""pantilt_mj.linear against an independent computation and against the nonlinear loop."""
+"""pantilt_mj.analysis.linear against an independent computation and against the nonlinear loop."""
 
 import json
 from dataclasses import replace
@@ -9,9 +9,10 @@ import pytest
 import scipy.signal
 from scipy.optimize import linear_sum_assignment
 
-from pantilt_mj import linear, runner
-from pantilt_mj.cli import main
-from pantilt_mj.scenario import load_scenario
+from pantilt_mj import runner
+from pantilt_mj.analysis import linear
+from pantilt_mj.cli.app import main
+from pantilt_mj.scenario.schema import load_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER = str(ROOT / "scenarios" / "paper.toml")

@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 
 from pantilt_mj.errors import UserError
-from pantilt_mj.loop import Action, installed_control
+from pantilt_mj.sim.loop import Action, installed_control
 from pantilt_mj.runner import build_loop
-from pantilt_mj.scenario import Scenario, Simulation
+from pantilt_mj.scenario.schema import Scenario, Simulation
 
 
 ENGINES = pytest.mark.parametrize("engine", ["compiled", "python"])
@@ -117,7 +117,7 @@ def test_compute_delay_shifts_the_applied_torque_by_d_ticks_exactly(d):
 
 
 def test_new_options_at_their_defaults_change_nothing_bit_for_bit():
-    from pantilt_mj.scenario import Controller
+    from pantilt_mj.scenario.schema import Controller
 
     base = sc(duration=0.5)
     explicit = sc(duration=0.5)

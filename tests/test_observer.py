@@ -9,7 +9,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from pantilt_mj.errors import UserError
-from pantilt_mj.observer import (
+from pantilt_mj.sensing.observer import (
     BackwardDifference,
     CascadedHGO,
     FilteredDifference,

@@ -19,10 +19,11 @@ from pathlib import Path
 
 import pytest
 
-from pantilt_mj import cli, runner
-from pantilt_mj.cli import main
+from pantilt_mj import runner
+from pantilt_mj.cli import app as cli
+from pantilt_mj.cli.app import main
 from pantilt_mj.errors import UserError
-from pantilt_mj.outputs import Outputs, atomic_write_text, partial_path, temp_path
+from pantilt_mj.output.files import Outputs, atomic_write_text, partial_path, temp_path
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER = str(ROOT / "scenarios" / "paper.toml")

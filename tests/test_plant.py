@@ -3,7 +3,7 @@
 import pytest
 
 from pantilt_mj.errors import ModelError
-from pantilt_mj.plant import load_model, read_params
+from pantilt_mj.plant.model import load_model, read_params
 
 
 def test_body_overrides_move_geometry():

@@ -1,4 +1,4 @@
-"""Tests of pantilt_mj.recording: read the .rrd back with Rerun's own reader and check it.
+"""Tests of pantilt_mj.output.recording: read the .rrd back with Rerun's own reader and check it.
 
 Synthetic records (eq 42 trajectory plus a decaying error) stand in for runs.
 """
@@ -18,9 +18,9 @@ from rerun.chunk import RrdReader
 
 from pantilt_mj import __version__
 from pantilt_mj.errors import UserError
-from pantilt_mj.plant import load_model
-from pantilt_mj.record import Record
-from pantilt_mj.recording import (
+from pantilt_mj.plant.model import load_model
+from pantilt_mj.sim.record import Record
+from pantilt_mj.output.recording import (
     DEG,
     GraphicsUnavailable,
     HeadlessViewer,
@@ -435,7 +435,7 @@ def test_connect_streams_to_a_running_viewer_and_still_writes_the_file(tmp_path:
 
 
 def test_view_and_screenshot_reject_a_missing_recording(tmp_path: Path) -> None:
-    from pantilt_mj.recording import view
+    from pantilt_mj.output.recording import view
 
     with pytest.raises(UserError, match="no such recording"):
         view(tmp_path / "missing.rrd")

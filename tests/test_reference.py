@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from pantilt_mj.dynamics import PlantParams, gravity, inertia
-from pantilt_mj.reference import simulate
+from pantilt_mj.plant.dynamics import PlantParams, gravity, inertia
+from pantilt_mj.plant.reference import simulate
 
 P = PlantParams()
 DT = 1e-3
@@ -61,8 +61,8 @@ def test_reversal_through_zero_without_sticking() -> None:
 
 
 def test_plant_check_shipped_model_meets_the_goal_on_a_short_run() -> None:
-    from pantilt_mj.plantcheck import SETTINGS, plant_check
-    from pantilt_mj.scenario import load_scenario
+    from pantilt_mj.analysis.plantcheck import SETTINGS, plant_check
+    from pantilt_mj.scenario.schema import load_scenario
 
     sc = load_scenario("scenarios/paper.toml")
     res = plant_check(sc, settings={k: SETTINGS[k] for k in ("mujoco_default", "shipped")}, duration=2.1,
@@ -80,7 +80,7 @@ def test_plant_check_shipped_model_meets_the_goal_on_a_short_run() -> None:
 def test_plant_check_cli_json_and_refusals(capsys) -> None:
     import json
 
-    from pantilt_mj.cli import main
+    from pantilt_mj.cli.app import main
 
     assert main(["plant-check", "scenarios/paper.toml", "--duration", "0.6", "--speed-seconds", "0", "--json"]) == 0
     res = json.loads(capsys.readouterr().out)

@@ -7,20 +7,20 @@ from pathlib import Path
 
 from pydantic import BaseModel
 
-from pantilt_mj import events
-from pantilt_mj.scenario import Scenario
-from pantilt_mj.scenario_docs import render
+from pantilt_mj.sim import events
+from pantilt_mj.scenario.schema import Scenario
+from pantilt_mj.scenario.docs import render
 
 ROOT = Path(__file__).resolve().parent.parent
 
 
 def test_committed_readme_is_the_generators_output():
     committed = (ROOT / "scenarios" / "README.md").read_text(encoding="utf-8")
-    assert committed == render(), "regenerate: python -m pantilt_mj.scenario_docs > scenarios/README.md"
+    assert committed == render(), "regenerate: python -m pantilt_mj.scenario.docs > scenarios/README.md"
 
 
 def test_module_entry_point_prints_the_same():
-    p = subprocess.run([sys.executable, "-m", "pantilt_mj.scenario_docs"], capture_output=True, text=True, cwd=ROOT)
+    p = subprocess.run([sys.executable, "-m", "pantilt_mj.scenario.docs"], capture_output=True, text=True, cwd=ROOT)
     assert p.returncode == 0 and p.stdout == render()
 
 
@@ -58,8 +58,8 @@ def test_every_event_kind_and_library_file_is_in_the_readme():
 
 
 def test_the_readmes_example_validates_and_uses_every_section(tmp_path, capsys):
-    from pantilt_mj.cli import main
-    from pantilt_mj.scenario_docs import EXAMPLE
+    from pantilt_mj.cli.app import main
+    from pantilt_mj.scenario.docs import EXAMPLE
 
     f = tmp_path / "example.toml"
     f.write_text(EXAMPLE, encoding="utf-8")

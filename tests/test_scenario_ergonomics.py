@@ -6,8 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from pantilt_mj.cli import main
-from pantilt_mj.scenario import load_scenario
+from pantilt_mj.cli.app import main
+from pantilt_mj.scenario.schema import load_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -17,8 +17,8 @@ from pathlib import Path
 import pytest
 
 from pantilt_mj import runner
-from pantilt_mj.cli import main
-from pantilt_mj.loop import Action
+from pantilt_mj.cli.app import main
+from pantilt_mj.sim.loop import Action
 
 ROOT = Path(__file__).resolve().parent.parent
 LIBRARY = sorted(p for p in (ROOT / "scenarios").glob("*.toml") if p.name != "paper.toml")
@@ -163,7 +163,7 @@ def test_sigint_to_a_compare_subprocess(tmp_path):
 
 
 def test_progress_bar_goes_to_stderr_and_only_when_enabled(capsys):
-    from pantilt_mj.cli import _Progress
+    from pantilt_mj.cli.app import _Progress
 
     bar = _Progress(10.0, enabled=True)
     on_chunk = bar.start("paper [afb]", 0.001)

@@ -13,10 +13,10 @@ from pathlib import Path
 
 import pytest
 
-from pantilt_mj.cli import main
-from pantilt_mj.sweep_engine import _tasks, metric_row, run_task
-from pantilt_mj.sweep_spec import load_sweep
-from pantilt_mj.sweep_store import open_store, read_manifest, read_rows
+from pantilt_mj.cli.app import main
+from pantilt_mj.sweep.engine import _tasks, metric_row, run_task
+from pantilt_mj.sweep.spec import load_sweep
+from pantilt_mj.sweep.store import open_store, read_manifest, read_rows
 
 ROOT = Path(__file__).resolve().parent.parent
 PAYLOAD = ROOT / "scenarios" / "payload_step.toml"
@@ -298,7 +298,7 @@ values = [0.01, 0.015, 0.02, 0.03]
 
 
 def test_progress_bar_on_stderr_counts_runs(capsys: pytest.CaptureFixture) -> None:
-    from pantilt_mj.sweep_engine import _progress
+    from pantilt_mj.sweep.engine import _progress
 
     bar = _progress(8, 2, enabled=True)  # resumed: 2 of 8 already stored
     bar.update(1)
@@ -311,7 +311,7 @@ def test_progress_bar_on_stderr_counts_runs(capsys: pytest.CaptureFixture) -> No
 def test_report_is_the_same_whatever_order_the_rows_finished_in(tmp_path: Path) -> None:
     import numpy as np
 
-    from pantilt_mj.sweep_report import compute_report
+    from pantilt_mj.sweep.report import compute_report
 
     sw = _sweep(tmp_path, 'seeds = 6\nvariants = ["afb", "no_afb"]\n[[axes]]\nkey = "observer.eps1"\n'
                           'values = [0.004, 0.006]\n')

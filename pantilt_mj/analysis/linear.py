@@ -1,0 +1,525 @@
+"""Linear analysis of the closed loop, one axis at a time, at the control rate.
+
+Pure numpy/scipy. :func:`axis_loops` reads a scenario's plant, observer and
+law through :func:`pantilt_mj.runner.build_loop` (the objects a run would use,
+nothing is run) and keeps, per axis, what the linear model needs; everything
+after that knows nothing of MuJoCo. ``docs/linear.md`` has the derivation.
+
+The model of one axis j, sampled at the control period Δt (state, in order):
+
+* plant ``M q̈ + Fv q̇ = τ`` with ``M = J_j + D_jj(q̄)`` (motor plus link inertia at
+  the trajectory's mean pose q̄), τ held over Δt: the exact ZOH discretisation
+  (the MuJoCo plant takes two implicitfast steps of Δt/2 instead; see the docs
+  for the difference). Dry friction, gravity and the coupling to the other
+  axis are left out;
+* the encoder as identity (quantisation ignored) plus ``latency_samples`` ticks;
+* the cascaded HGO exactly as ``observer.py`` discretises it (its Ad, Bd), whose
+  estimates are the state advanced by one tick, as in ``chgo_step``;
+* the law of ``hybrid.law_step`` with the adaptation frozen (Φ̂ a constant)::
+
+      e = −q̂,  ė = −q̂̇,  ë = −q̂̈                         (reference set to 0)
+      ∫e ← ∫e + e Δt,  r_h = ė + Γ1 e + Γ2 ∫e              eq (14)
+      τ = (Λ + κδ(‖Z‖0)²) r_h + ϑ̂ + Ĵ q̂̈                    eq (21), eq (23)
+      ϑ̂ = u + K1 r_h + K2 ë,  u = sat(ϑ̂(t − T))           eq (22)
+
+  κδ² is frozen at a stated operating point ‖Z‖0; ``Ĵ q̂̈`` is there only for
+  AFB with the measured regressor (W from q̂̈, eq 23 as printed); with the
+  desired regressor Ĵ q̈_d is a feedforward and Ĵ leaves the loop; without AFB
+  K2 = 0; F̂s sgn(q̂̇), sat_α and torque saturation are left out;
+* ``delay`` ticks of computation delay: τ computed at tick k is applied at k + d.
+
+The memory output u is the loop's input; the outputs are r_h, ë and τ.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+import scipy.optimize
+
+from ..sensing.observer import zoh_discretise
+from ..output.files import atomic_write_bytes
+
+__all__ = ["AxisLoop", "StateSpace", "closed_loop", "poles", "spectral_radius", "critical_J", "frequency_response",
+           "learning_gain", "sensitivity", "least_damped", "analyse_axis", "axis_loops", "z_norm_rms", "analyse",
+           "report", "to_json", "format_report", "write_png"]
+
+
+@dataclass(frozen=True)
+class AxisLoop:
+    """Everything the linear model of one axis needs (SI units).
+
+    M, J_motor, D_jj: total, motor and link inertia (kg·m²); Fv: viscous
+    friction (N·m·s/rad); dt: control period (s); Ad (4, 4), Bd (4,): the
+    discretised CHGO, or None for the true state (then no acceleration
+    estimate: Ĵ and K2 must be 0); Gamma1 (1/s), Gamma2 (1/s²), Lambda, K1
+    (N·m·s/rad), K2 (N·m·s²/rad); robust_gain: κδ(‖Z‖0)² (N·m·s/rad);
+    acc_feedback: Ĵ q̂̈ feeds back (AFB, measured regressor); latency: encoder
+    ticks; delay: computation ticks; memory_taps: the weights of the memory's
+    read over consecutive ages from the youngest it reaches (hybrid.py: the
+    linear interpolation (1 − f, f) of a non-integer T/Δt = N + f, or a
+    Q-filter's taps), summing to 1; memory_leak: λ, the read scaled by 1 − λ.
+    """
+
+    name: str
+    M: float
+    J_motor: float
+    D_jj: float
+    Fv: float
+    dt: float
+    Ad: np.ndarray | None
+    Bd: np.ndarray | None
+    Gamma1: float
+    Gamma2: float
+    Lambda: float
+    K1: float
+    K2: float
+    robust_gain: float
+    acc_feedback: bool
+    latency: int = 0
+    delay: int = 0
+    memory_taps: tuple[float, ...] = (1.0,)
+    memory_leak: float = 0.0
+
+    @cached_property
+    def plant(self) -> tuple[np.ndarray, np.ndarray]:
+        """(Φ (2, 2), Γ (2,)): the exact ZOH discretisation of M q̈ + Fv q̇ = τ over dt, state [q, q̇]."""
+        return zoh_discretise(np.array([[0.0, 1.0], [0.0, -self.Fv / self.M]]), np.array([0.0, 1.0 / self.M]), self.dt)
+
+
+@dataclass(frozen=True)
+class StateSpace:
+    """x[k+1] = A x[k] + B u[k]; outputs C x + D u, rows ``OUTPUTS``: r_h (rad/s), ë (rad/s²), τ (N·m)."""
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+
+
+OUTPUTS = ("r_h", "edd", "tau")
+
+
+def closed_loop(ax: AxisLoop, J_hat: float) -> StateSpace:
+    """The sampled closed loop of one axis at a frozen Ĵ (kg·m²), input u = the memory's output (N·m).
+
+    State: [q, q̇, the encoder's L delayed readings, the CHGO's 4 states (none for
+    the true state), ∫e, the d delayed torques]. Each signal below is a row of
+    coefficients over [state, u], built in the order ``hybrid.law_step`` computes it.
+    """
+    L, d = int(ax.latency), int(ax.delay)
+    no = 0 if ax.Ad is None else 4
+    if ax.Ad is None and (J_hat != 0.0 or ax.K2 != 0.0):
+        raise ValueError("the true-state model has no acceleration estimate: J_hat and K2 must be 0")
+    iq, iv, ib, io, ii, ic = 0, 1, 2, 2 + L, 2 + L + no, 3 + L + no
+    n = ic + d
+    unit = np.eye(n + 1)
+    q, v = unit[iq], unit[iv]
+    y = q if L == 0 else unit[ib + L - 1]  # encoder: the reading of L ticks ago
+    if ax.Ad is None:
+        q_hat, v_hat, a_hat = q, v, np.zeros(n + 1)
+        obs_next = np.zeros((0, n + 1))
+    else:
+        # chgo_step: x' = Ad x + Bd y, and the estimates are x' (position, velocity, acceleration)
+        obs_next = ax.Ad @ unit[io:io + 4] + np.outer(ax.Bd, y)
+        q_hat, v_hat, a_hat = obs_next[0], obs_next[2], obs_next[3]
+    e, ed, edd = -q_hat, -v_hat, -a_hat  # eq (12), reference 0
+    int_next = unit[ii] + ax.dt * e
+    r = ed + ax.Gamma1 * e + ax.Gamma2 * int_next  # eq (14)
+    tau = (ax.Lambda + ax.robust_gain + ax.K1) * r + ax.K2 * edd + unit[n]  # eq (21), (22): ϑ̂ = u + K1 r + K2 ë
+    if ax.acc_feedback:
+        tau = tau + J_hat * a_hat  # eq (23): W Φ̂ with W from q̂̈
+    applied = tau if d == 0 else unit[ic + d - 1]
+    Phi, Gam = ax.plant
+    rows = np.zeros((n, n + 1))
+    rows[iq] = Phi[0, 0] * q + Phi[0, 1] * v + Gam[0] * applied
+    rows[iv] = Phi[1, 0] * q + Phi[1, 1] * v + Gam[1] * applied
+    if L:
+        rows[ib] = q
+        rows[ib + 1:ib + L] = unit[ib:ib + L - 1]
+    rows[io:io + no] = obs_next
+    rows[ii] = int_next
+    if d:
+        rows[ic] = tau
+        rows[ic + 1:ic + d] = unit[ic:ic + d - 1]
+    out = np.stack([r, edd, tau])
+    return StateSpace(A=rows[:, :n], B=rows[:, n], C=out[:, :n], D=out[:, n])
+
+
+def poles(ax: AxisLoop, J_hat: float) -> np.ndarray:
+    """Closed-loop poles (z-plane), complex array."""
+    return np.linalg.eigvals(closed_loop(ax, J_hat).A)
+
+
+def spectral_radius(ax: AxisLoop, J_hat: float) -> float:
+    """max |z| over the closed-loop poles: below 1 is stable."""
+    return float(np.max(np.abs(poles(ax, J_hat))))
+
+
+def critical_J(ax: AxisLoop, upto: float = 2.0, samples: int = 401) -> float | None:
+    """The smallest Ĵ ≥ 0 (kg·m²) at which max |z| reaches 1, searched up to ``upto`` × M.
+
+    0.0 when the loop is unstable already at Ĵ = 0; None when it stays stable
+    over the whole range, or when Ĵ does not enter the loop (no acceleration feedback).
+    """
+    if not ax.acc_feedback:
+        return None
+    grid = np.linspace(0.0, upto * ax.M, samples)
+    rho = np.array([spectral_radius(ax, J) for J in grid])
+    if rho[0] >= 1.0:
+        return 0.0
+    above = np.nonzero(rho >= 1.0)[0]
+    if len(above) == 0:
+        return None
+    i = above[0]
+    return float(scipy.optimize.brentq(lambda J: spectral_radius(ax, J) - 1.0, grid[i - 1], grid[i], xtol=1e-9))
+
+
+def frequency_response(ss: StateSpace, freqs: np.ndarray, dt: float) -> np.ndarray:
+    """C (zI − A)⁻¹ B + D at z = e^{jωΔt}, shape (len(OUTPUTS), len(freqs)); freqs in Hz."""
+    z = np.exp(2j * np.pi * np.asarray(freqs, dtype=float) * dt)
+    n = ss.A.shape[0]
+    X = np.linalg.solve(z[:, None, None] * np.eye(n) - ss.A, np.broadcast_to(ss.B, (len(z), n))[..., None])[..., 0]
+    return ss.C @ X.T + ss.D[:, None]
+
+
+def learning_gain(ax: AxisLoop, J_hat: float, freqs: np.ndarray) -> np.ndarray:
+    """The memory's per-period amplification (1 − λ) |Q(z)| |1 + K1 P(z)| at z = e^{jωΔt}, freqs in Hz.
+
+    Per tick the memory stores ϑ̂ = u + K1 r_h + K2 ë and replays it one period
+    later as u (eq 22), so a component U of u at z comes back as
+    Q(z)(1 + K1 G_r(z) + K2 G_ë(z)) U, with G_r, G_ë the closed loop's transfers
+    from u to r_h and to ë. P = G_r + (K2/K1) G_ë is therefore the transfer from
+    the learning feedforward to the learning increment per unit K1 (to r_h when
+    K2 = 0); the sign is +, and G_r(1) = −1/(Λ + κδ² + K1) makes the DC value
+    (Λ + κδ²)/(Λ + κδ² + K1) < 1. Q(z) = Σ_m memory_taps[m] z⁻ᵐ is the read's
+    filter with its one-period delay taken out (|z⁻ᴺ| = 1): the linear
+    interpolation (1 − f) + f z⁻¹ of a non-integer T/Δt (|Q| ≤ 1, = 1 at DC), or
+    a Q-filter; λ = memory_leak.
+    """
+    G = frequency_response(closed_loop(ax, J_hat), freqs, ax.dt)
+    zinv = np.exp(-2j * np.pi * np.asarray(freqs, dtype=float) * ax.dt)
+    Q = np.polyval(np.asarray(ax.memory_taps, dtype=float)[::-1], zinv)
+    return (1.0 - ax.memory_leak) * np.abs(Q * (1.0 + ax.K1 * G[0] + ax.K2 * G[1]))
+
+
+def sensitivity(ax: AxisLoop, J_hat: float, freqs: np.ndarray) -> np.ndarray:
+    """|S(z)|, the input sensitivity: from a torque added at the plant input (u) to the torque τ."""
+    return np.abs(frequency_response(closed_loop(ax, J_hat), freqs, ax.dt)[2])
+
+
+def least_damped(p: np.ndarray, dt: float) -> dict[str, float] | None:
+    """The oscillatory pole of smallest damping ratio: its frequency (Hz), damping ratio and |z|.
+
+    Continuous equivalents s = ln(z)/Δt; real poles (and poles on the negative
+    real axis, which have no unique frequency) are skipped. None if there is none.
+    """
+    osc = p[(p.imag > 1e-12) & (np.abs(np.angle(p)) < np.pi - 1e-9)]
+    if len(osc) == 0:
+        return None
+    s = np.log(osc) / dt
+    zeta = -s.real / np.abs(s)
+    i = int(np.argmin(zeta))
+    return {"freq_hz": float(s[i].imag / (2 * np.pi)), "damping": float(zeta[i]), "abs_z": float(abs(osc[i]))}
+
+
+def _freqs(dt: float, count: int = 4000) -> np.ndarray:
+    """Log-spaced frequencies from 0.01 Hz to just below Nyquist (Hz)."""
+    return np.geomspace(1e-2, 0.5 / dt * (1 - 1e-6), count)
+
+
+def _peak(freqs: np.ndarray, mag: np.ndarray) -> tuple[float, float]:
+    i = int(np.argmax(mag))
+    return float(mag[i]), float(freqs[i])
+
+
+def analyse_axis(ax: AxisLoop, J_hat: float, locus_points: int = 101) -> dict[str, object]:
+    """One axis at Ĵ (kg·m²): J_crit, poles, learning gain, sensitivity, and the Ĵ locus for the plot."""
+    Jc = critical_J(ax)
+    f = _freqs(ax.dt)
+    lg = learning_gain(ax, J_hat, f)
+    sens = sensitivity(ax, J_hat, f)
+    p = poles(ax, J_hat)
+    stable = bool(np.abs(p).max() < 1.0)
+    # an unstable loop has no steady-state frequency response: the gains are then not reported
+    lg_peak, lg_hz = _peak(f, lg) if stable else (None, None)
+    s_peak, s_hz = _peak(f, sens) if stable else (None, None)
+    curves = [(f"evaluated Ĵ = {J_hat:.3g} kg·m²", lg)]
+    if Jc:
+        curves += [(f"Ĵ = {x:g} × critical", learning_gain(ax, x * Jc, f)) for x in (0.5, 0.9)]
+    J_grid = np.linspace(0.0, ax.M, locus_points)
+    locus = np.array([poles(ax, J) for J in J_grid]) if ax.acc_feedback else p[None, :]
+    rho = np.abs(locus).max(axis=1)
+    return {
+        "J_total_kgm2": ax.M,
+        "J_motor_kgm2": ax.J_motor,
+        "D_jj_kgm2": ax.D_jj,
+        "Fv": ax.Fv,
+        "acc_feedback": ax.acc_feedback,
+        "robust_gain": ax.robust_gain,
+        "J_crit_kgm2": Jc,
+        "J_crit_fraction": None if Jc is None else Jc / ax.M,
+        "J_hat_kgm2": J_hat,
+        "J_hat_fraction": J_hat / ax.M,
+        "spectral_radius": float(np.abs(p).max()),
+        "stable": stable,
+        "least_damped": least_damped(p, ax.dt),
+        "poles": [[float(z.real), float(z.imag)] for z in sorted(p, key=lambda z: (-abs(z), z.imag))],
+        "learning_gain_peak": lg_peak,
+        "learning_gain_peak_hz": lg_hz,
+        "learning_gain_dc": float(learning_gain(ax, J_hat, np.array([0.0]))[0]) if stable else None,
+        "sensitivity_peak": s_peak,
+        "sensitivity_peak_hz": s_hz,
+        "_plot": {"dt": ax.dt, "freqs": f, "learning_gain": curves, "locus": locus, "rho": rho,
+                  "J_grid": J_grid if ax.acc_feedback else np.array([J_hat])},
+    }
+
+
+# -- from a scenario ---------------------------------------------------------------------------------
+def axis_loops(sc, variant: str, z_norm: float, delay_ticks: int | None = None) -> list[AxisLoop]:  # noqa: ANN001
+    """The linear models of every axis of a scenario variant, at the operating point ‖Z‖0 = ``z_norm``.
+
+    The plant, observer and law are the ones :func:`pantilt_mj.runner.build_loop`
+    builds for a run (so gains, discretisation and the memory's interpolation
+    match the code); ``delay_ticks`` defaults to the scenario's
+    ``simulation.compute_delay_ticks`` where that key exists, else 0.
+    """
+    from ..plant.dynamics import inertia
+    from ..control.hybrid import G_GAMMA1, G_GAMMA2, G_K1, G_K2, G_LAMBDA, S_AFB, S_DELTA0, S_DELTA1, S_DESIRED, S_KAPPA
+    from ..plant.model import JOINTS
+    from ..runner import build_loop
+    from ..trajectory import PaperTrajectory
+
+    # the objects a run would use; one tick is enough to read them (events are clipped to the run)
+    loop = build_loop(sc, variant, duration=1.0 / sc.simulation.control_rate)
+    if delay_ticks is None:
+        delay_ticks = int(getattr(sc.simulation, "compute_delay_ticks", 0) or 0)
+    law, obs, p = loop.law, loop.observer, loop.true_params
+    g, s = law.gains, law.scal
+    T = loop.reference_period
+    t = 4 * T + np.linspace(0.0, T, 4096, endpoint=False)  # one steady period, as dynamics.alpha_bounds
+    q_mean = PaperTrajectory(start=sc.trajectory.start).sample(t).q.mean(axis=0)  # as runner builds it
+    D = inertia(p, q_mean, with_motor=False)
+    robust = s[S_KAPPA] * (s[S_DELTA0] + s[S_DELTA1] * z_norm) ** 2  # eq (21) at ‖Z‖0
+    taps, leak = _memory_read(s)
+    afb = s[S_AFB] != 0.0
+    out = []
+    for j, name in enumerate(JOINTS):
+        out.append(AxisLoop(
+            name=name, M=float(p.J[j] + D[j, j]), J_motor=float(p.J[j]), D_jj=float(D[j, j]), Fv=float(p.Fv[j]),
+            dt=loop.control_dt, Ad=obs.Ad[j].copy(), Bd=obs.Bd[j].copy(),
+            Gamma1=float(g[G_GAMMA1, j]), Gamma2=float(g[G_GAMMA2, j]), Lambda=float(g[G_LAMBDA, j]),
+            K1=float(g[G_K1, j]), K2=float(g[G_K2, j]) if afb else 0.0, robust_gain=float(robust),
+            acc_feedback=bool(afb and s[S_DESIRED] == 0.0),
+            latency=int(loop.encoder.config.latency_samples), delay=delay_ticks, memory_taps=taps, memory_leak=leak))
+    return out
+
+
+def _memory_read(scal: np.ndarray) -> tuple[tuple[float, ...], float]:
+    """The memory read's taps and leak from the law's scalars (:class:`AxisLoop`).
+
+    hybrid.py as of this module: linear interpolation only. A law with a
+    Q-filter and leakage (``S_Q_TAPS``, ``S_LEAK`` in hybrid) stores its taps
+    after the scalars; they are read when that layout is present.
+    """
+    from ..control import hybrid
+
+    leak = float(scal[hybrid.S_LEAK]) if hasattr(hybrid, "S_LEAK") else 0.0
+    if hasattr(hybrid, "S_Q_TAPS") and scal[hybrid.S_Q_TAPS] > 0:
+        return tuple(float(x) for x in scal[hybrid.S_LEN:hybrid.S_LEN + int(scal[hybrid.S_Q_TAPS])]), leak
+    f = float(scal[hybrid.S_DELAY_FRAC])
+    return (1.0 - f, f), leak
+
+
+def z_norm_rms(record, afb: bool, acc_in_delta: bool = True) -> float:  # noqa: ANN001
+    """RMS over a run of ‖Z‖ = ‖[e, r_h, ë]‖ (eq 20) as the law saw it (estimate-based e, r_h, ë)."""
+    z2 = np.sum(record["e"] ** 2 + record["r_h"] ** 2, axis=1)
+    if afb and acc_in_delta:
+        z2 = z2 + np.sum((record["qdd_des"] - record["qdd_hat"]) ** 2, axis=1)
+    return float(np.sqrt(np.mean(z2)))
+
+
+def analyse(loops: list[AxisLoop], J_hat: np.ndarray) -> dict[str, dict[str, object]]:
+    """Every axis at its Ĵ (kg·m², one per axis)."""
+    return {ax.name: analyse_axis(ax, float(J)) for ax, J in zip(loops, J_hat)}
+
+
+def report(sc, variant: str, z_norm: float | str = 0.0, J_hat: list[float] | str | None = None,  # noqa: ANN001
+           delay_ticks: int | None = None, duration: float | None = None) -> dict[str, object]:
+    """The linear report of one scenario variant (what ``pantilt-mj linear`` prints).
+
+    ``z_norm``: the operating point ‖Z‖0 of κδ² (eq 21), a number or ``"run"``
+    (the RMS ‖Z‖ of a run of the variant). ``J_hat``: the Ĵ (kg·m², one per
+    axis) at which poles, learning gain and sensitivity are evaluated, or
+    ``"run"`` (the run's final Ĵ); default the scenario's initial Ĵ (phi0). A
+    run, when one is needed, is the nonlinear loop of :func:`pantilt_mj.runner.run_variant`
+    over ``duration`` (default the scenario's). The ``_plot`` entries of each
+    axis hold the arrays of the PNG; they are not JSON.
+    """
+    from ..errors import UserError
+
+    if delay_ticks is not None and delay_ticks < 0:
+        raise UserError(f"--delay-ticks: must be a non-negative integer, got {delay_ticks}")
+    if duration is not None and not (math.isfinite(duration) and duration > 0):
+        raise UserError(f"--duration: must be positive, got {duration}")
+    if sc.controller_for(variant).kind != "hybrid":
+        raise UserError(f"--variant: the linear analysis is of the hybrid law; {variant!r} runs controller kind "
+                        f"{sc.controller_for(variant).kind!r}")
+    if J_hat == "run" and not sc.variants[variant].afb:
+        raise UserError(f"--j-hat run: variant {variant!r} has no J^ (afb = false)")
+    run: dict[str, object] | None = None
+    if z_norm == "run" or J_hat == "run":
+        from ..runner import run_variant
+
+        vr = run_variant(sc, variant, duration=duration)
+        rec = vr.record
+        flag = getattr(sc.controller_for(variant), "acc_in_delta", None)  # the ablation switch, where it exists
+        acc_in_delta = flag is None or bool(flag)
+        run = {"duration_s": vr.metrics["t_end"], "status": vr.metrics["status"],
+               "z_norm_rms": z_norm_rms(rec, sc.variants[variant].afb, acc_in_delta),
+               "J_hat_final_kgm2": [float(x) for x in rec["J_hat"][-1]] if sc.variants[variant].afb else None}
+    z0 = float(run["z_norm_rms"]) if z_norm == "run" else float(z_norm)
+    if not (math.isfinite(z0) and z0 >= 0):
+        raise UserError(f"--z-norm: must be a non-negative number or 'run', got {z_norm!r}")
+    loops = axis_loops(sc, variant, z0, delay_ticks)
+    if J_hat == "run":
+        J = np.asarray(run["J_hat_final_kgm2"])
+    elif J_hat is None:
+        phi0 = sc.controller_for(variant).phi0
+        J = np.zeros(len(loops)) if phi0 is None else np.asarray(phi0[:len(loops)], dtype=float)
+    else:
+        J = np.asarray(J_hat, dtype=float)
+        if J.shape != (len(loops),) or not np.all(np.isfinite(J)):
+            raise UserError(f"--j-hat: must be {len(loops)} finite numbers (one per axis) or 'run', got {J_hat!r}")
+    return {
+        "scenario": sc.name,
+        "variant": variant,
+        "dt_s": loops[0].dt,
+        "z_norm": z0,
+        "z_norm_source": "run" if z_norm == "run" else "option",
+        "J_hat_source": "run" if J_hat == "run" else ("option" if J_hat is not None else "phi0"),
+        "delay_ticks": loops[0].delay,
+        "encoder_latency_ticks": loops[0].latency,
+        "memory_read_taps": len(loops[0].memory_taps),
+        "memory_leak": loops[0].memory_leak,
+        "run": run,
+        "axes": analyse(loops, J),
+    }
+
+
+def to_json(rep: dict[str, object]) -> dict[str, object]:
+    """The report without the plot arrays."""
+    out = dict(rep)
+    out["axes"] = {k: {kk: vv for kk, vv in a.items() if kk != "_plot"} for k, a in rep["axes"].items()}
+    return out
+
+
+def format_report(rep: dict[str, object]) -> str:
+    """The human-readable report."""
+    lines = [f"Linear analysis of {rep['scenario']} [{rep['variant']}], per axis at Δt = {rep['dt_s'] * 1e3:g} ms: "
+             f"kappa delta^2 at ||Z|| = {rep['z_norm']:.3g} ({rep['z_norm_source']}), "
+             f"J^ from {rep['J_hat_source']}, delay {rep['delay_ticks']} tick(s), "
+             f"encoder latency {rep['encoder_latency_ticks']} tick(s); dry friction and adaptation left out"]
+    if rep["run"] is not None:
+        r = rep["run"]
+        final = r["J_hat_final_kgm2"]
+        lines.append(f"  run ({r['status']}, {r['duration_s']:.2f} s): RMS ||Z|| {r['z_norm_rms']:.3g}"
+                     + ("" if final is None else ", final J^ " + ", ".join(f"{x:.3g}" for x in final) + " kg·m²"))
+    for name, a in rep["axes"].items():
+        jc = ("J^ does not enter the loop (no measured-acceleration feedback)" if not a["acc_feedback"] else
+              "stable for J^ up to 2 (J + D_jj)" if a["J_crit_kgm2"] is None else
+              "unstable already at J^ = 0" if a["J_crit_kgm2"] == 0.0 else
+              f"critical J^ {a['J_crit_kgm2']:.3f} kg·m² = {a['J_crit_fraction']:.3f} of J + D_jj")
+        ld = a["least_damped"]
+        lines += [
+            f"  {name}: J + D_jj = {a['J_motor_kgm2']:.3g} + {a['D_jj_kgm2']:.3g} = {a['J_total_kgm2']:.3f} kg·m², "
+            f"Fv {a['Fv']:.3g} N·m·s/rad, kappa delta^2 {a['robust_gain']:.3g} N·m·s/rad; {jc}",
+            f"    at J^ = {a['J_hat_kgm2']:.3f} kg·m² ({a['J_hat_fraction']:.3f} of J + D_jj): max |z| "
+            f"{a['spectral_radius']:.6f} ({'stable' if a['stable'] else 'UNSTABLE'})"
+            + ("" if ld is None else f", least-damped pole {ld['freq_hz']:.3g} Hz, damping {ld['damping']:.3g}"),
+            "    the loop is unstable at this J^: no learning gain or sensitivity" if not a["stable"] else
+            f"    learning gain |Q(1 + K1 P)| peak {a['learning_gain_peak']:.3f} "
+            f"at {a['learning_gain_peak_hz']:.3g} Hz "
+            f"(DC {a['learning_gain_dc']:.3f}; above 1: the memory amplifies that frequency every period); "
+            f"sensitivity peak {a['sensitivity_peak']:.3f} at {a['sensitivity_peak_hz']:.3g} Hz",
+        ]
+    return "\n".join(lines)
+
+
+def write_png(axes: dict[str, dict[str, object]], path: Path, title: str) -> None:
+    """Per axis: the Ĵ root locus (continuous equivalents ln z/Δt), max|z| against Ĵ/M, and the
+    learning gain; written atomically (:func:`pantilt_mj.output.files.atomic_write_bytes`)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(15, 4.2 * len(axes)), layout="constrained")
+    FigureCanvasAgg(fig)
+    grid = fig.subplots(len(axes), 3, squeeze=False)
+    for row, (name, a) in zip(grid, axes.items()):
+        pl = a["_plot"]
+        M = a["J_total_kgm2"]
+        frac = pl["J_grid"] / M
+        s = np.log(pl["locus"].astype(complex)) / pl["dt"]
+        sc = row[0].scatter(s.real.ravel(), (s.imag / (2 * np.pi)).ravel(),
+                            c=np.repeat(frac, s.shape[1]), s=4, cmap="viridis", vmin=0, vmax=1)
+        row[0].axvline(0.0, color="k", lw=0.8)
+        row[0].set(xlabel="Re ln(z)/Δt (1/s)", ylabel="Im ln(z)/Δt / 2π (Hz)", ylim=(0, None),
+                   title=f"{name}: closed-loop poles, Ĵ from 0 to J + D_jj = {M:.2f} kg·m²")
+        fig.colorbar(sc, ax=row[0], label="Ĵ / (J + D_jj)")
+        row[1].plot(frac, pl["rho"], color="C0")
+        row[1].axhline(1.0, color="k", lw=0.8)
+        if a["J_crit_fraction"] is not None:
+            row[1].axvline(a["J_crit_fraction"], color="C3", ls="--",
+                           label=f"critical Ĵ = {a['J_crit_fraction']:.3f} (J + D_jj)")
+        row[1].axvline(a["J_hat_fraction"], color="C2", ls=":", label=f"evaluated Ĵ = {a['J_hat_kgm2']:.3g} kg·m²")
+        row[1].set(xlabel="Ĵ / (J + D_jj)", ylabel="max |z|", title=f"{name}: spectral radius against Ĵ")
+        row[1].legend(loc="best", fontsize=8)
+        for i, (label, curve) in enumerate(pl["learning_gain"]):
+            if a["stable"] or i > 0:
+                row[2].semilogx(pl["freqs"], curve, color=f"C{i + 1}", label=label)
+        row[2].axhline(1.0, color="k", lw=0.8)
+        if row[2].get_legend_handles_labels()[0]:
+            row[2].legend(loc="lower left", fontsize=8)
+        peak = ("unstable at the evaluated Ĵ" if not a["stable"] else
+                f"peak {a['learning_gain_peak']:.3g} at {a['learning_gain_peak_hz']:.3g} Hz")
+        row[2].set(xlabel="frequency (Hz)", ylabel="|Q (1 + K1 P)| per period",
+                   title=f"{name}: learning gain per period ({peak})")
+    fig.suptitle(title)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def parse_z_norm(text: str) -> float | str:
+    """``--z-norm``: a non-negative number or ``run``."""
+    from ..errors import UserError
+
+    if text == "run":
+        return text
+    try:
+        v = float(text)
+    except ValueError:
+        v = float("nan")
+    if not (math.isfinite(v) and v >= 0):
+        raise UserError(f"--z-norm: must be a non-negative number or 'run', got {text!r}")
+    return v
+
+
+def parse_j_hat(text: str) -> list[float] | str:
+    """``--j-hat``: ``PAN,TILT`` in kg·m² or ``run``."""
+    from ..errors import UserError
+
+    if text == "run":
+        return text
+    try:
+        v = [float(x) for x in text.split(",")]
+    except ValueError:
+        v = []
+    if len(v) != 2 or not all(math.isfinite(x) for x in v):
+        raise UserError(f"--j-hat: must be two numbers PAN,TILT (kg·m²) or 'run', got {text!r}")
+    return v

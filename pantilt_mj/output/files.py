@@ -1,0 +1,329 @@
+"""Transactional outputs: what a command writes appears whole, all at once, or not at all.
+
+Every file a command writes goes through one :class:`Outputs` transaction:
+
+1. **declare** every target first (:meth:`Outputs.add`, or :meth:`Outputs.discard` for a
+   file the command makes obsolete): each is checked (exists without ``force``, a folder
+   in the way, a file where a folder should be, a folder that cannot be written) before
+   anything is touched, so a refused command leaves no trace, not even an empty folder;
+2. **stage**: each file is written to a temporary name beside its target,
+   ``.STEM.tmp-PID.EXT`` (:meth:`Outputs.stage`, :meth:`Outputs.write_bytes`,
+   :meth:`Outputs.write_json`, :meth:`Outputs.write_text`);
+3. **commit** (:meth:`Outputs.commit`): every staged file is fsynced, given mode 0644
+   (less the umask) and renamed onto its target, the discarded files are removed, and any
+   ``NAME.partial.EXT`` left by an earlier interrupted command for the same targets goes;
+   or **commit_partial** (Ctrl-C): the staged files become ``NAME.partial.EXT``
+   (``run.partial.rrd``, ``metrics.partial.json``) and the previous results stay as they
+   were; or **abort** (refusal, error, full disk): the staged files and the folders this
+   transaction created are removed.
+
+A ``kill -9`` leaves only ``.STEM.tmp-PID.EXT`` files, which block nothing and are removed by
+the next command that writes the same target (once their process is gone). Write errors
+(a full disk, ``ulimit -f``: EFBIG, ENOSPC) become a one-line :class:`UserError`.
+
+Used as a context manager, a transaction commits on a normal exit, commits partial files
+on KeyboardInterrupt and aborts on any other exception::
+
+    with Outputs(force=args.force) as out:
+        out.add(folder / "sweep.json")          # validate every target first
+        result = compute()                       # ... then the work
+        out.write_json(folder / "sweep.json", result)
+
+For a single file, :func:`atomic_write_bytes` / :func:`atomic_write_text` /
+:func:`atomic_write_json` do all three steps.
+"""
+
+from __future__ import annotations
+
+import errno
+import json
+import os
+import re
+from pathlib import Path
+from types import TracebackType
+
+from ..errors import UserError
+
+__all__ = ["Outputs", "partial_path", "temp_path", "atomic_write_bytes", "atomic_write_text", "atomic_write_json",
+           "FILE_MODE", "room_problem"]
+
+FILE_MODE = 0o644  # every output, less the umask (mkstemp's 0600 would survive a rename)
+
+
+def temp_path(target: Path) -> Path:
+    """The staging name of ``target``: hidden, beside it, its suffix kept (``.run.tmp-PID.rrd``)."""
+    return target.with_name(f".{target.stem}.tmp-{os.getpid()}{target.suffix}")
+
+
+def partial_path(target: Path) -> Path:
+    """Where an interrupted command leaves ``target``: ``run.rrd`` → ``run.partial.rrd``."""
+    return target.with_name(f"{target.stem}.partial{target.suffix}")
+
+
+def _file_mode() -> int:
+    umask = os.umask(0)
+    os.umask(umask)
+    return FILE_MODE & ~umask
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _clean_stale(target: Path) -> None:
+    """Remove ``.STEM.tmp-PID.EXT`` files of ``target`` whose process no longer runs (a ``kill -9``)."""
+    pattern = re.compile(rf"^\.{re.escape(target.stem)}\.tmp-(\d+){re.escape(target.suffix)}$")
+    try:
+        entries = list(target.parent.iterdir())
+    except OSError:
+        return
+    for p in entries:
+        m = pattern.match(p.name)
+        if m and int(m.group(1)) != os.getpid() and not _alive(int(m.group(1))):
+            p.unlink(missing_ok=True)
+
+
+def _write_error(path: Path, exc: OSError) -> UserError:
+    reason = {errno.EFBIG: "file too large (file size limit)", errno.ENOSPC: "no space left on device",
+              errno.EDQUOT: "disk quota exceeded"}.get(exc.errno or 0, exc.strerror or str(exc))
+    return UserError(f"{path}: cannot write: {reason}; nothing was replaced")
+
+
+def room_problem(folder: Path, nbytes: int) -> str:
+    """Why about ``nbytes`` more cannot be written in ``folder``, or ``""``.
+
+    Checks the process's file size limit (``ulimit -f``) and the free space of the folder's
+    file system. A writer that cannot report its own write errors cleanly (rerun-sdk's file
+    sink can hang when its first write fails) asks this before it starts.
+    """
+    try:
+        import resource
+    except ImportError:  # not POSIX: no file size limit to ask about
+        resource = None  # type: ignore[assignment]
+    if resource is not None:
+        soft, _ = resource.getrlimit(resource.RLIMIT_FSIZE)
+        if soft != resource.RLIM_INFINITY and soft < nbytes:
+            return f"the file size limit is {soft} bytes, about {nbytes} are needed"
+    try:
+        st = os.statvfs(folder)
+    except (OSError, AttributeError):
+        return ""
+    free = st.f_bavail * st.f_frsize
+    if free < nbytes:
+        return f"{free} bytes free on the disk, about {nbytes} are needed"
+    return ""
+
+
+def check_target(target: Path, force: bool) -> None:
+    """Raise a one-line :class:`UserError` unless ``target`` can be written (created or, with force, replaced)."""
+    if target.is_dir():
+        raise UserError(f"{target}: is a folder, not a file")
+    if target.exists() and not force:
+        raise UserError(f"{target}: exists (use --force to overwrite)")
+    folder = target.parent
+    while not folder.exists():  # the first existing ancestor decides
+        if folder.is_symlink():
+            raise UserError(f"{folder}: a broken link where the output folder should be")
+        folder = folder.parent
+    if not folder.is_dir():
+        raise UserError(f"{target}: cannot write: {folder} is a file, not a folder")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise UserError(f"{target}: cannot write: folder {folder} is not writable")
+
+
+class Outputs:
+    """One command's output files, staged beside their targets and committed together (module docstring)."""
+
+    def __init__(self, force: bool = False) -> None:
+        self.force = force
+        self._targets: list[Path] = []
+        self._discards: list[Path] = []
+        self._staged: dict[Path, Path] = {}
+        self._created: list[Path] = []  # folders this transaction made, deepest last
+        self._done = False
+
+    # -- declare ----------------------------------------------------------------------
+
+    def add(self, *targets: Path) -> None:
+        """Declare output files; each is checked now (one-line UserError), nothing is touched."""
+        for t in targets:
+            t = Path(t)
+            check_target(t, self.force)
+            if t not in self._targets:
+                self._targets.append(t)
+
+    def discard(self, *targets: Path) -> None:
+        """Declare files this command makes obsolete (e.g. an old recording under ``--no-record``).
+
+        They are removed at commit, only if the command completes; without ``force`` an
+        existing one refuses the command like any other output would.
+        """
+        for t in targets:
+            t = Path(t)
+            if t.exists():
+                check_target(t, self.force)
+            self._discards.append(t)  # at commit: the file, and a partial one of an interrupted command
+
+    @property
+    def targets(self) -> list[Path]:
+        return list(self._targets)
+
+    # -- stage ------------------------------------------------------------------------
+
+    def stage(self, target: Path) -> Path:
+        """The temporary path to write ``target`` to (its folder is created); write there, then commit."""
+        target = Path(target)
+        if target not in self._targets:
+            self.add(target)
+        if target in self._staged:
+            return self._staged[target]
+        self._mkdirs(target.parent)
+        _clean_stale(target)
+        tmp = temp_path(target)
+        self._staged[target] = tmp
+        return tmp
+
+    def write_bytes(self, target: Path, data: bytes) -> None:
+        tmp = self.stage(target)
+        try:
+            with open(tmp, "wb") as f:
+                f.write(data)
+        except OSError as exc:
+            raise _write_error(Path(target), exc) from None
+
+    def write_text(self, target: Path, text: str) -> None:
+        self.write_bytes(target, text.encode("utf-8"))
+
+    def write_json(self, target: Path, obj: object) -> None:
+        """JSON with two-space indents and no NaN (a NaN metric is a bug, not a value)."""
+        self.write_text(target, json.dumps(obj, indent=2, allow_nan=False) + "\n")
+
+    # -- finish -----------------------------------------------------------------------
+
+    def commit(self) -> list[Path]:
+        """Rename every staged file onto its target, drop the discarded ones and stale partials; return the targets."""
+        self._finish_files()
+        mode = _file_mode()
+        for target, tmp in self._staged.items():
+            os.chmod(tmp, mode)
+            os.replace(tmp, target)
+            partial_path(target).unlink(missing_ok=True)
+        for t in self._discards:
+            t.unlink(missing_ok=True)
+            partial_path(t).unlink(missing_ok=True)
+        self._sync_folders()
+        self._done = True
+        return list(self._staged)
+
+    def commit_partial(self) -> list[Path]:
+        """An interrupted command: staged files become ``NAME.partial.EXT``; the previous results stay."""
+        try:
+            self._finish_files()
+        except UserError:
+            self.abort()
+            raise
+        mode = _file_mode()
+        out = []
+        for target, tmp in self._staged.items():
+            os.chmod(tmp, mode)
+            os.replace(tmp, partial_path(target))
+            out.append(partial_path(target))
+        self._sync_folders()
+        self._done = True
+        return out
+
+    def abort(self) -> None:
+        """Remove the staged files and the folders this transaction created; the targets are untouched."""
+        for tmp in self._staged.values():
+            try:
+                tmp.unlink(missing_ok=True)
+            except OSError:
+                pass
+        for d in reversed(self._created):
+            try:
+                d.rmdir()  # only if empty
+            except OSError:
+                pass
+        self._staged.clear()
+        self._done = True
+
+    def __enter__(self) -> Outputs:
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        if self._done:
+            return
+        if exc_type is None:
+            try:
+                self.commit()
+            except BaseException:
+                self.abort()
+                raise
+        elif issubclass(exc_type, KeyboardInterrupt) and self._staged:
+            self.commit_partial()
+        else:
+            self.abort()
+
+    # -- internals --------------------------------------------------------------------
+
+    def _mkdirs(self, folder: Path) -> None:
+        missing = []
+        d = folder
+        while not d.exists():
+            missing.append(d)
+            d = d.parent
+        for d in reversed(missing):
+            try:
+                d.mkdir()
+            except FileExistsError:
+                continue
+            except OSError as exc:
+                raise UserError(f"{d}: cannot create output folder: {exc.strerror}") from None
+            self._created.append(d)
+
+    def _finish_files(self) -> None:
+        """fsync every staged file (a write error surfaces here at the latest)."""
+        for target, tmp in self._staged.items():
+            try:
+                fd = os.open(tmp, os.O_RDONLY)
+            except FileNotFoundError:
+                raise UserError(f"{target}: was never written (a bug)") from None
+            try:
+                os.fsync(fd)
+            except OSError as exc:
+                raise _write_error(target, exc) from None
+            finally:
+                os.close(fd)
+
+    def _sync_folders(self) -> None:
+        for d in {t.parent for t in self._staged}:
+            try:
+                fd = os.open(d, os.O_RDONLY)
+                try:
+                    os.fsync(fd)
+                finally:
+                    os.close(fd)
+            except OSError:
+                pass  # not every filesystem syncs folders
+
+
+def atomic_write_bytes(path: Path, data: bytes, force: bool = True) -> Path:
+    """Write one file transactionally (checked, staged, fsynced, renamed); return its path."""
+    with Outputs(force=force) as out:
+        out.write_bytes(Path(path), data)
+    return Path(path)
+
+
+def atomic_write_text(path: Path, text: str, force: bool = True) -> Path:
+    return atomic_write_bytes(path, text.encode("utf-8"), force)
+
+
+def atomic_write_json(path: Path, obj: object, force: bool = True) -> Path:
+    return atomic_write_text(path, json.dumps(obj, indent=2, allow_nan=False) + "\n", force)

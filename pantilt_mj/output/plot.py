@@ -1,0 +1,73 @@
+"""Learning curves as a PNG, from a finished ``compare.json`` (no simulation here).
+
+Per axis, per period: RMS position error (deg) and RMS torque (N·m) of every
+variant, one line each, the error on a log scale. The numbers are the
+``rms_e_deg_per_period`` and ``rms_tau_per_period`` metrics (pantilt_mj.sim.metrics).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from pathlib import Path
+
+from ..errors import UserError
+
+__all__ = ["learning_curves"]
+
+
+def _load(path: Path) -> dict:
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise UserError(f"{path}: compare.json not found") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise UserError(f"{path}: cannot read compare.json: {exc}") from None
+
+
+def learning_curves(compare_json: Path, png: Path, variants: Sequence[str] | None = None,
+                    title: str | None = None) -> list[str]:
+    """Write the per-period RMS e and RMS τ of ``variants`` (default: all) to ``png``; return the variants drawn."""
+    summary = _load(compare_json)
+    runs = summary.get("variants")
+    if not isinstance(runs, dict) or not runs:
+        raise UserError(f"{compare_json}: no variants in this compare.json")
+    names = list(variants) if variants else list(runs)
+    for n in names:
+        if n not in runs:
+            raise UserError(f"--variants: {n!r} is not in {compare_json} (has {', '.join(runs)})")
+        if "rms_tau_per_period" not in runs[n]["axes"]["pan"]:
+            raise UserError(f"{compare_json}: variant {n!r} has no rms_tau_per_period (made by an older version)")
+    if not any(runs[n]["axes"][ax]["rms_e_deg_per_period"] for n in names for ax in ("pan", "tilt")):
+        raise UserError(f"{compare_json}: no full period in these runs, nothing to plot")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axs = plt.subplots(2, 2, figsize=(12, 7.5), sharex=True, constrained_layout=True)
+    styles = ["-", "--", "-.", ":"]
+    for i, n in enumerate(names):
+        m = runs[n]
+        for col, ax_name in enumerate(("pan", "tilt")):
+            a = m["axes"][ax_name]
+            for row, key in enumerate(("rms_e_deg_per_period", "rms_tau_per_period")):
+                y = a[key]
+                axs[row, col].plot(range(1, len(y) + 1), y, styles[(i // 10) % len(styles)], color=f"C{i % 10}",
+                                   label=m.get("label") or n, lw=1.4)
+    for col, ax_name in enumerate(("pan", "tilt")):
+        axs[0, col].set_title(f"{ax_name}: RMS e per period")
+        axs[0, col].set_ylabel("RMS e (deg)")
+        axs[0, col].set_yscale("log")
+        axs[1, col].set_title(f"{ax_name}: RMS τ per period")
+        axs[1, col].set_ylabel("RMS τ (N·m)")
+        axs[1, col].set_xlabel("period")
+        for row in range(2):
+            axs[row, col].grid(True, which="both", alpha=0.3)
+    axs[0, 0].legend(fontsize=8)
+    fig.suptitle(title or f"{summary.get('scenario', '')}: learning curves")
+    try:
+        fig.savefig(png, dpi=110, format="png")
+    finally:
+        plt.close(fig)
+    return names

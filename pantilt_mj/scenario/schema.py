@@ -1,0 +1,539 @@
+"""Scenario files: schema, loading and validation.
+
+A scenario is a TOML file in ``scenarios/``, one experiment per file, its
+purpose on line 1 (a comment). Every key is typed and documented here;
+unknown keys are errors. :func:`load_scenario` returns a validated
+:class:`Scenario` or raises :class:`~pantilt_mj.errors.ScenarioError` with one
+line ``FILE: key.path: reason, got VALUE``.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import re
+import tomllib
+import types
+import typing
+from pathlib import Path
+from typing import Annotated, Literal, Union
+
+from pydantic import AliasChoices, BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from ..errors import ScenarioError, UserError
+from ..sim.events import EVENT_KINDS, Event, timeline_problem
+
+__all__ = ["Scenario", "load_scenario", "scenario_from_dict", "Variant", "Check"]
+
+PerJoint = Union[
+    Annotated[list[float], Field(min_length=2, max_length=2)],
+    dict[Literal["pan", "tilt"], float],
+]
+
+
+# A diagonal gain: its n entries, or an n×n diagonal matrix.
+Gain = Union[list[float], list[list[float]]]
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, validate_default=True)
+
+
+class Simulation(_Section):
+    """Run length, control rate and seed."""
+
+    duration: float = Field(20 * math.pi, gt=0, description="simulated time, s (default 10 periods of eq 42)")
+    control_rate: float = Field(1000.0, gt=0, description="controller rate, Hz; an integer divisor of the physics rate")
+    seed: int = Field(0, ge=0, description="seed of every random draw (encoder noise, random disturbances)")
+    compute_delay_ticks: int = Field(0, ge=0, le=1000, description="computation delay, control ticks: the torque "
+                                     "computed at tick k is applied at tick k + d (zero torque before; default 0)")
+    engine: Literal["compiled", "python"] = Field(
+        "compiled", description="how the control tick runs: compiled (numba callback, no Python per physics step) "
+        "or python (the reference engine; same record to the bit); --engine overrides it (docs/engine.md)")
+
+
+class Plant(_Section):
+    """The MJCF plant and parameter overrides (models/README.md lists the defaults)."""
+
+    model: str | None = Field(None, description="MJCF path, relative to the scenario file; default models/pan_tilt.xml")
+    J: PerJoint | None = Field(None, description="motor inertia (joint armature), kg·m², per joint")
+    Fs: PerJoint | None = Field(None, description="static friction (frictionloss), N·m, per joint")
+    Fv: PerJoint | None = Field(None, description="viscous friction (damping), N·m·s/rad, per joint")
+    torque_limit: PerJoint | None = Field(None, description="actuator limit (ctrlrange), N·m, per joint")
+    m1: float | None = Field(None, gt=0, description="pan disk mass, kg")
+    m2: float | None = Field(None, gt=0, description="tilt rod mass, kg")
+    l1: float | None = Field(None, gt=0, description="pan radius (tilt pivot), m")
+    l2: float | None = Field(None, gt=0, description="tilt rod length, m")
+    q0: list[float] | None = Field(None, min_length=2, max_length=2, description="initial joint angles, rad; default q_d(0)")
+    timestep: float | None = Field(None, gt=0, description="physics step, s (default 0.0005); the control period must be a whole number of steps")
+    solreffriction: list[float] | None = Field(
+        None, min_length=2, max_length=2, description="dry-friction constraint [time constant s, damping ratio], every joint (default 0.001 1; MuJoCo raises the time constant to at least 2 × timestep)")
+    solimpfriction: list[float] | None = Field(
+        None, min_length=3, max_length=5, description="dry-friction impedance, MuJoCo's solimp [dmin, dmax, width, midpoint, power] of the friction constraint, every joint: 0 < dmin, dmax < 1, width > 0, dimensionless (default 0.99 0.999 0.001 0.5 2)")
+    noslip_iterations: int | None = Field(None, ge=0, description="MuJoCo's noslip post-solver iterations on the friction constraints (default 0: off)")
+    stiffness: PerJoint | None = Field(
+        None, description="drive stiffness k between rotor and link, N·m/rad, > 0, per joint (a two-mass joint; default none: rigid)")
+    joint_damping: PerJoint | None = Field(
+        None, description="drive damping c between rotor and link, N·m·s/rad, ≥ 0, per joint (needs stiffness; default 0)")
+    backlash: PerJoint | None = Field(
+        None, description="backlash dead band b of the drive, rad, ≥ 0, per joint (needs stiffness; default 0)")
+    actuator_tau_s: PerJoint | None = Field(
+        None, description="current-loop time constant: first-order lag on the command, s, ≥ 0, per joint (default 0: none)")
+    torque_constant_scale: PerJoint | None = Field(
+        None, description="applied torque / commanded torque (torque-constant error), > 0, per joint (default 1)")
+    cogging_amplitude: PerJoint | None = Field(
+        None, description="cogging torque A of A sin(N q) on the drive joint, N·m, ≥ 0, per joint (default 0: none)")
+    cogging_periods: PerJoint | None = Field(
+        None, description="cogging periods N per joint revolution, a whole number ≥ 1 where A > 0, per joint")
+
+    def overrides(self) -> dict[str, object]:
+        return {k: v for k, v in self.model_dump(exclude={"model", "q0"}).items() if v is not None}
+
+
+class Trajectory(_Section):
+    """The desired trajectory."""
+
+    kind: Literal["paper"] = Field("paper", description="'paper': eq (42)")
+    start: Literal["smooth", "printed"] = Field(
+        "smooth", description="eq (42) envelope: 'smooth' 1 − e^{−0.6t³} (docs/paper-readings.md) or 'printed' 1 + e^{−0.6t³}")
+
+
+class Encoder(_Section):
+    """Encoder emulation (defaults: pantilt_mj.sensing.encoder.EncoderConfig)."""
+
+    counts_per_rev: int | None = Field(None, gt=0, description="counts per revolution (default 16384)")
+    noise_counts: float | None = Field(None, ge=0, description="std of additive Gaussian noise, counts (default 0)")
+    latency_samples: int | None = Field(None, ge=0, description="delay, control ticks (default 0)")
+    side: Literal["motor", "link"] | None = Field(
+        None, description="which angle the encoder reads: 'motor' (the rotor; default on a compliant plant) or 'link' (default on a rigid one, where both are the same)")
+
+
+class Observer(_Section):
+    """Cascaded high-gain observer, eq (1)-(4) (defaults: pantilt_mj.sensing.observer.ObserverConfig)."""
+
+    beta1: float | None = Field(None, gt=0, description="eq (2)")
+    beta2: float | None = Field(None, gt=0, description="eq (2)")
+    beta3: float | None = Field(None, gt=0, description="eq (4)")
+    beta4: float | None = Field(None, gt=0, description="eq (4)")
+    eps1: float | None = Field(None, gt=0, description="eq (2), s")
+    eps2: float | None = Field(None, gt=0, description="eq (4), s")
+
+
+class Controller(_Section):
+    """The controller: ``kind`` picks it (docs/controllers.md); the hybrid law's gains (eq 14, 20-25) are
+    diagonal entries, defaults eq (43)-(44); a baseline's gains default to the hybrid law's linear feedback."""
+
+    kind: str = Field("hybrid", description="hybrid (the paper's law), repetitive, pd, pid, computed_torque, "
+                      "adaptive, dob, afb_classic, or a user's controller 'package.module:Name' (found beside the "
+                      "scenario file or installed)")
+    Kp: PerJoint | None = Field(None, description="baselines: proportional gain, N·m/rad (default Kd·Gamma1)")
+    Kd: PerJoint | None = Field(None, description="baselines: derivative gain, N·m·s/rad (default Lambda + kappa·delta0²)")
+    Ki: PerJoint | None = Field(None, description="pid: integral gain, N·m/(rad·s) (default Kd·Gamma2)")
+    Ka: PerJoint | None = Field(None, description="afb_classic: acceleration feedback gain, kg·m² (default the "
+                                "nominal inertia at q = 0)")
+    model_scale: float = Field(1.0, gt=0, description="baselines: the nominal model is the plant's parameters "
+                               "(masses, inertias, friction) times this factor (model error; default 1, exact)")
+    gravity_compensation: bool = Field(True, description="pd, afb_classic, adaptive: add Ĝ(q̂) of the nominal "
+                                       "model (default true)")
+    adaptive_regressor: Literal["property4", "full"] = Field(
+        "property4", description="adaptive: Slotine-Li's regressor, Property 4's [diag(q̈_r) diag(sgn q̇_r)] with "
+        "Φ̂(0) = 0 and Ĝ from the nominal model, or the full eq (5)-(6) regressor (11 parameters, Φ̂(0) the "
+        "nominal model's)")
+    dob_time_constant: float | None = Field(None, gt=0, description="dob: time constant of the Q-filter on the "
+                                            "disturbance estimate, s (default 2·observer.eps2)")
+    params: dict[str, object] | None = Field(None, description="a user's controller: its own table, passed as "
+                                             "ControllerContext.params")
+
+    @field_validator("kind")
+    @classmethod
+    def _kind(cls, v: str) -> str:
+        from ..control.base import KINDS
+
+        if v in KINDS or re.fullmatch(r"[A-Za-z_][\w.]*:[A-Za-z_]\w*", v):
+            return v
+        raise ValueError(f"must be one of {', '.join(KINDS)} or 'package.module:Name'")
+
+    Gamma1: Gain | None = Field(None, description="eq (14), 1/s (default 20, 14)")
+    Gamma2: Gain | None = Field(None, description="eq (14), 1/s² (default 20, 20)")
+    Lambda: Gain | None = Field(None, description="eq (21), N·m·s/rad (default 40, 12)")
+    K1: Gain | None = Field(None, description="eq (22), N·m·s/rad (default 30, 10)")
+    K2: Gain | None = Field(None, description="eq (22), N·m·s²/rad (default 0.01, 0.01)")
+    Upsilon: Gain | None = Field(None, description="eq (24), J entries then Fs entries (default 20 ×4)")
+    kappa: float | None = Field(None, ge=0, description="eq (21) (default 1e4)")
+    delta0: float | None = Field(None, ge=0, description="δ(s) = δ0 + δ1 s of eq (21) (default 0.01)")
+    delta1: float | None = Field(None, ge=0, description="(default 0.01)")
+    regressor: Literal["measured", "desired"] | None = Field(
+        None, description="W from the observer's estimates (eq 23, default) or from q̇_d, q̈_d")
+    anti_windup: bool | None = Field(None, description="freeze integral, learning and adaptation while saturated (default true)")
+    phi0: list[float] | None = Field(None, min_length=4, max_length=4, description="initial Φ̂ = [J1, J2, Fs1, Fs2], kg·m² and N·m")
+    acc_in_delta: bool | None = Field(None, description="ablation: the acceleration error ë enters ‖Z‖ of eq (20) "
+                                      "in κδ² of eq (21) (default true, as printed; AFB variants only)")
+    adaptation_regressor: Literal["measured", "desired"] | None = Field(
+        None, description="ablation: W of the adaptation Φ̂̇ = Υ Wᵀ r_h (eq 24) from the estimates or from q̇_d, q̈_d; "
+        "default: the same as regressor (which then sets only the feedforward τ_a = W Φ̂)")
+    no_afb_feedforward: bool | None = Field(
+        None, description="ablation, afb = false only: keep the inertia feedforward, Φ = [J, Fs], W = "
+        "[diag(q̈_d) diag(sgn v)] with v as regressor says; no acceleration estimate anywhere (default false)")
+    q_filter_hz: float | None = Field(None, ge=0, description="zero-phase low-pass Q-filter on the learning memory's "
+                                      "delayed read (eq 22), cutoff Hz; 0 = off (default, as printed)")
+    memory_leak: float | None = Field(None, ge=0, lt=1, description="forgetting of the learning memory (eq 22): the "
+                                      "stored value shrinks by the factor (1 − memory_leak) each period; 0 = off (default)")
+    phi_min: list[float] | None = Field(None, min_length=4, max_length=4, description="projection of Φ̂ (eq 24): lower "
+                                        "bounds [J1, J2, Fs1, Fs2], kg·m² and N·m (default unbounded)")
+    phi_max: list[float] | None = Field(None, min_length=4, max_length=4, description="upper bounds of Φ̂, as phi_min "
+                                        "(default unbounded)")
+    alpha: Literal["auto"] | Annotated[list[float], Field(min_length=2, max_length=2)] = Field(
+        "auto", description="eq (18) bounds, N·m; 'auto' derives them from the plant (pantilt_mj.plant.dynamics.alpha_bounds)")
+    alpha_margin: float = Field(1.5, ge=1, description="margin over max|ϑ| for alpha = 'auto'")
+    period: Literal["trajectory"] | Annotated[float, Field(gt=0)] = Field(
+        "trajectory", description="the controller's T, s; 'trajectory' uses the trajectory's period")
+
+    @field_validator("Gamma1", "Gamma2", "Lambda", "K1", "K2", "Upsilon")
+    @classmethod
+    def _diagonal(cls, v: list | None) -> list[float] | None:
+        """Diagonal gains: the entries, or a square diagonal matrix (reduced to its entries)."""
+        if v is None:
+            return v
+        if v and isinstance(v[0], list):
+            n = len(v)
+            if any(len(row) != n for row in v) or any(v[i][j] != 0 for i in range(n) for j in range(n) if i != j):
+                raise ValueError("must be a diagonal matrix (or its diagonal entries)")
+            v = [v[i][i] for i in range(n)]
+        if any(x < 0 for x in v):
+            raise ValueError("gains must be non-negative")
+        return v
+
+    def law_kwargs(self) -> dict[str, object]:
+        keep = ("Gamma1", "Gamma2", "Lambda", "K1", "K2", "Upsilon", "kappa", "delta0", "delta1",
+                "regressor", "anti_windup", "phi0", "acc_in_delta", "adaptation_regressor", "no_afb_feedforward",
+                "q_filter_hz", "memory_leak", "phi_min", "phi_max")
+        return {k: getattr(self, k) for k in keep if getattr(self, k) is not None}
+
+
+class Variant(_Section):
+    """One controller variant to run; ``controller`` overrides the scenario's [controller] keys."""
+
+    afb: bool | None = Field(None, description="the hybrid law (required there): acceleration feedback (the "
+                             "paper's law) or not (its comparison); not a key of the other kinds")
+    label: str = Field("", description="name in tables and plots")
+    controller: Controller | None = Field(None, description="overrides of [controller] for this variant")
+
+
+class Check(_Section):
+    """One expectation on compare.json: the value at ``metric`` lies in [min, max]."""
+
+    metric: str = Field(description="dotted path into compare.json, e.g. 'variants.afb.axes.pan.rms_e_deg', 'ratios.afb.tilt.from_first_event.rms_e_deg', or a list index 'variants.afb.axes.pan.rms_e_deg_per_period.-1'")
+    min: float | None = Field(None, description="lowest value that passes (give min, max or both)")
+    max: float | None = Field(None, description="highest value that passes")
+    why: str = Field("", description="what the check protects")
+
+    @model_validator(mode="after")
+    def _bounds(self) -> "Check":
+        if self.min is None and self.max is None:
+            raise ValueError("needs min or max")
+        if self.min is not None and self.max is not None and self.min > self.max:
+            raise ValueError(f"min {self.min} > max {self.max}")
+        return self
+
+
+class Expect(_Section):
+    """What ``compare --check`` asserts, measured honestly on this plant."""
+
+    status: Literal["completed", "diverged"] | dict[str, Literal["completed", "diverged"]] = Field(
+        "completed", description="every variant's expected status, or a table by variant name (unlisted: 'completed')")
+    checks: list[Check] = Field(default_factory=list, description="[[expect.checks]]: bounds on compare.json values")
+
+    def status_for(self, variant: str) -> str:
+        """The status ``variant`` is expected to end with."""
+        return self.status if isinstance(self.status, str) else self.status.get(variant, "completed")
+
+
+class AttributionStep(_Section):
+    """One piece of the law: a variant with it added to a smaller law, and the full law's variant without it."""
+
+    piece: str = Field(description="what the piece is, e.g. '(a) inertia feedforward'")
+    added: str = Field(description="variant: the piece added to ``added_to``")
+    added_to: str = Field("", description="variant the piece is added to (default: attribution.base)")
+    removed: str = Field(description="variant: attribution.full with the piece removed")
+
+
+class Attribution(_Section):
+    """How ``compare`` attributes the full law's gain over the base to its pieces.
+
+    Every figure is a ratio over ``base`` (RMS e, worst |e|, RMS τ per axis);
+    each step's Δ added = ratio(added) − ratio(added_to), Δ removed =
+    ratio(full) − ratio(removed): below 0 the piece lowers the figure.
+    """
+
+    base: str = Field("no_afb", description="variant every ratio is over")
+    full: str = Field("afb", description="variant with every piece")
+    steps: list[AttributionStep] = Field(min_length=1, description="[[attribution.steps]]: one per piece")
+
+    def variants(self) -> list[tuple[str, str]]:
+        """(key, variant name) of every variant named here."""
+        out = [("attribution.base", self.base), ("attribution.full", self.full)]
+        for i, st in enumerate(self.steps):
+            out += [(f"attribution.steps.{i}.{k}", getattr(st, k)) for k in ("added", "added_to", "removed")
+                    if getattr(st, k)]
+        return out
+
+
+class Compare(_Section):
+    """How ``compare`` reports the variants."""
+
+    baseline: str = Field("no_afb", description="variant every ratio in compare.json and the robustness table is "
+                          "over (default no_afb; ratios are left out when the scenario has no such variant)")
+
+
+def _default_variants() -> dict[str, Variant]:
+    return {"afb": Variant(afb=True, label="with AFB"), "no_afb": Variant(afb=False, label="without AFB")}
+
+
+class Scenario(_Section):
+    """A whole scenario file."""
+
+    name: str = Field("", description="short name; default the file's stem")
+    description: str = Field("", description="what the experiment asks")
+    simulation: Simulation = Field(default_factory=Simulation)
+    plant: Plant = Field(default_factory=Plant)
+    trajectory: Trajectory = Field(default_factory=Trajectory)
+    encoder: Encoder = Field(default_factory=Encoder)
+    observer: Observer = Field(default_factory=Observer)
+    controller: Controller = Field(default_factory=Controller)
+    variants: dict[str, Variant] = Field(default_factory=_default_variants, min_length=1,
+                                         description="[variants.NAME]: the controller variants to run")
+    expect: Expect = Field(default_factory=Expect)
+    compare: Compare = Field(default_factory=Compare, description="[compare]: the baseline of the ratios")
+    attribution: Attribution | None = Field(None, description="[attribution]: the attribution table compare prints "
+                                            "and writes to compare.json (none by default)")
+    events: list[Event] = Field(default_factory=list, description="[[events]]: plant changes, torque disturbances, "
+                                "sensor and actuator faults on the run's timeline (pantilt_mj.sim.events)")
+
+    path: Path | None = Field(None, exclude=True, description="(set by the loader)")
+    text: str = Field("", exclude=True, description="(set by the loader)")
+
+    def model_path(self) -> Path | None:
+        if self.plant.model is None:
+            return None
+        base = self.path.parent if self.path else Path.cwd()
+        return (base / self.plant.model).resolve()
+
+    def controller_for(self, variant: str) -> Controller:
+        """[controller] with the variant's overrides merged in."""
+        v = self.variants[variant]
+        if v.controller is None:
+            return self.controller
+        merged = self.controller.model_dump()
+        merged.update({k: x for k, x in v.controller.model_dump(exclude_unset=True).items()})
+        return Controller(**merged)
+
+    @model_validator(mode="after")
+    def _timeline(self) -> "Scenario":
+        problem = timeline_problem(self.events, self.simulation.duration, self.simulation.control_rate)
+        if problem:
+            raise ValueError(f"@{problem}")
+        return self
+
+
+_UNION_TAGS = ("list[", "dict[", "function-", "literal[", "constrained-")
+# errors that only say "this alternative of a union does not fit"
+_ALTERNATIVE = {"literal_error", "list_type", "dict_type", "float_type", "float_parsing", "int_type", "int_parsing",
+                "string_type", "bool_type", "bool_parsing", "model_type"}
+
+
+def _loc(e: dict) -> list[str]:
+    parts = [str(x) for i, x in enumerate(e["loc"])
+             if not (i > 0 and (str(x).startswith(_UNION_TAGS) or str(x) in ("float", "int", "str", "bool")))]
+    if len(parts) >= 3 and parts[0] == "events" and parts[2] in EVENT_KINDS:
+        del parts[2]  # the discriminated union's tag
+    return parts
+
+
+def _section_keys(raw_loc: tuple) -> list[str]:
+    """The keys allowed where an unknown key ``raw_loc`` was found (pydantic's error location)."""
+    model: type[BaseModel] | None = Scenario
+    item = False  # the next part is a table's name or a list's index, not a key
+    for part in raw_loc[:-1]:
+        if model is None:
+            return []
+        if str(part) in EVENT_KINDS:  # the discriminated union's tag: the event kind's table
+            from ..sim.events import EVENT_CLASSES
+
+            model = next(c for c in EVENT_CLASSES if typing.get_args(c.model_fields["kind"].annotation)[0] == part)
+            continue
+        if item or isinstance(part, int):
+            item = False
+            continue
+        field = model.model_fields.get(str(part))
+        if field is None:  # a union's alternative tag: stay
+            continue
+        types_ = _flatten_types(field.annotation)
+        subs = [a for a in types_ if isinstance(a, type) and issubclass(a, BaseModel)]
+        item = _is_table_of_tables(field.annotation)
+        model = subs[0] if subs else None
+    if model is None:
+        return []
+    keys = []
+    for name, f in model.model_fields.items():
+        if f.exclude:
+            continue
+        va = f.validation_alias
+        keys += list(va.choices) if isinstance(va, AliasChoices) else [name]
+    return [str(k) for k in keys]
+
+
+def _is_table_of_tables(tp: object) -> bool:
+    """``dict[str, Model]`` (or a union holding one): the next location part is a table's name."""
+    origin = typing.get_origin(tp)
+    if origin in (typing.Union, types.UnionType):
+        return any(_is_table_of_tables(a) for a in typing.get_args(tp))
+    return origin is dict
+
+
+def _flatten_types(tp: object) -> list[object]:
+    args = typing.get_args(tp)
+    if not args:
+        return [tp]
+    return [t for a in args for t in _flatten_types(a)]
+
+
+def _did_you_mean(raw_loc: tuple) -> str:
+    keys = _section_keys(raw_loc)
+    key = str(raw_loc[-1])
+    close = difflib.get_close_matches(key, keys, n=1, cutoff=0.7)
+    if close:
+        return f" (did you mean {close[0]!r}?)"
+    if len(raw_loc) == 1:  # a section's key at the top level, e.g. `durration = 3` above any [section]
+        nested = {f"{sec}.{k}": k for sec in keys for k in _section_keys((sec, key))}
+        close = difflib.get_close_matches(key, list(nested.values()), n=1, cutoff=0.7)
+        if close:
+            where = next(p for p, k in nested.items() if k == close[0])
+            return f" (did you mean {where!r}, i.e. {close[0]!r} under [{where.split('.')[0]}]?)"
+    return f" (known: {', '.join(keys)})" if keys else ""
+
+
+def _format(err: ValidationError) -> str:
+    errors = err.errors()
+    # an unknown key first: a misspelt key is also reported as the right one missing
+    errors.sort(key=lambda x: x["type"] != "extra_forbidden")
+    e = errors[0]
+    parts = _loc(e)
+    loc = ".".join(parts)
+    msg = e["msg"].removeprefix("Value error, ")
+    same = [x for x in errors if _loc(x) == parts]
+    if len(same) > 1:  # a union (e.g. "trajectory" or a number): report the alternative that came closest
+        specific = [x for x in same if x["type"] not in _ALTERNATIVE]
+        if specific:
+            e = specific[0]
+            msg = e["msg"].removeprefix("Value error, ")
+        else:
+            msg = " or ".join(dict.fromkeys(x["msg"].removeprefix("Input should be ") for x in same))
+            msg = f"Input should be {msg}"
+    got = e.get("input")
+    if e["type"] == "missing":
+        return f"{loc}: required key missing"
+    if e["type"] == "extra_forbidden":
+        return f"{loc}: unknown key{_did_you_mean(e['loc'])}"
+    if e["type"] == "union_tag_not_found":
+        return f"{loc}.kind: required key missing (one of {', '.join(EVENT_KINDS)})"
+    if e["type"] == "union_tag_invalid":
+        return f"{loc}.kind: unknown event kind (known: {', '.join(EVENT_KINDS)}), got {e['ctx']['tag']!r}"
+    if msg.startswith("@"):  # a validator that names its key (pantilt_mj.sim.events.located)
+        key, _, text = msg[1:].partition(": ")
+        return f"{loc + '.' if loc else ''}{key}: {text}"
+    if isinstance(got, dict):
+        return f"{loc}: {msg}"
+    return f"{loc}: {msg}, got {got!r}"
+
+
+def _toml_error(msg: str, text: str) -> str:
+    """tomllib's message as ``line N, column M: reason (the line's text)``."""
+    m = re.search(r"\s*\(at line (\d+), column (\d+)\)$", msg) or re.search(r"\s*\(at end of document\)$", msg)
+    if m is None:
+        return f"TOML syntax error: {msg}"
+    reason = msg[:m.start()]
+    dup = re.match(r"Cannot declare \((.*)\) twice", reason)
+    if dup:
+        table = ".".join(p.strip().strip("'\"") for p in dup.group(1).split(",") if p.strip())
+        reason = f"table [{table}] declared twice (or set before as a key)"
+    if not m.groups():
+        return f"TOML syntax error at the end of the file: {reason}"
+    line, col = int(m.group(1)), int(m.group(2))
+    lines = text.splitlines()
+    shown = lines[line - 1].strip() if 0 < line <= len(lines) else ""
+    return f"line {line}, column {col}: TOML syntax error: {reason}" + (f" in {shown!r}" if shown else "")
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario file, including its plant overrides."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ScenarioError(f"{path}: scenario file not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError(f"{path}: cannot read: {exc}") from None
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path}: {_toml_error(str(exc), text)}") from None
+    if not raw:
+        raise ScenarioError(f"{path}: empty scenario (no keys); to run the defaults say so, e.g. "
+                            "description = \"the paper's experiment\"")
+    return scenario_from_dict(raw, path, text)
+
+
+def scenario_from_dict(raw: dict, path: Path, text: str = "") -> Scenario:
+    """Validate a scenario's TOML table as if read from ``path`` (relative paths resolve beside it)."""
+    try:
+        sc = Scenario(**raw)
+    except ValidationError as exc:
+        raise ScenarioError(f"{path}: {_format(exc)}") from None
+    sc.path, sc.text = path, text
+    if not sc.name:
+        sc.name = path.stem
+    if isinstance(sc.expect.status, dict):
+        for name in sc.expect.status:
+            if name not in sc.variants:
+                raise ScenarioError(f"{path}: expect.status.{name}: no such variant (has {', '.join(sc.variants)})")
+    if sc.attribution is not None:
+        for key, name in sc.attribution.variants():
+            if name not in sc.variants:
+                raise ScenarioError(f"{path}: {key}: no such variant (has {', '.join(sc.variants)}), got {name!r}")
+    if "baseline" in sc.compare.model_fields_set and sc.compare.baseline not in sc.variants:
+        raise ScenarioError(f"{path}: compare.baseline: no such variant (has {', '.join(sc.variants)}), "
+                            f"got {sc.compare.baseline!r}")
+    for name in sc.variants:
+        try:
+            cc = sc.controller_for(name)
+        except ValidationError as exc:
+            raise ScenarioError(f"{path}: variants.{name}.controller.{_format(exc)}") from None
+        own = sc.variants[name].controller
+        if cc.kind == "hybrid" and sc.variants[name].afb is None:
+            raise ScenarioError(f"{path}: variants.{name}.afb: required key missing (true or false for the hybrid law)")
+        if cc.kind != "hybrid" and sc.variants[name].afb is not None:
+            raise ScenarioError(f"{path}: variants.{name}.afb: not a key of controller kind {cc.kind!r} "
+                                f"(reads_acceleration says what it reads)")
+        for where, table in ((f"variants.{name}.controller", own), ("controller", sc.controller)):
+            if table is not None and (table is own or own is None or "kind" not in own.model_fields_set):
+                _kind_problem(path, where, cc.kind, table)
+    mp = sc.model_path()
+    if mp is not None and not mp.is_file():
+        raise ScenarioError(f"{path}: plant.model: file not found, got {sc.plant.model!r}")
+    return sc
+
+
+def _kind_problem(path: Path, where: str, kind: str, table: Controller) -> None:
+    """A key set in ``table`` that the controller ``kind`` does not read: ScenarioError naming it."""
+    from ..control.base import kind_keys
+
+    extra = sorted(table.model_fields_set - kind_keys(kind) - {"kind"})
+    if extra:
+        raise ScenarioError(f"{path}: {where}.{extra[0]}: not a key of controller kind {kind!r} "
+                            f"(it reads: {', '.join(sorted(kind_keys(kind)))})")
+
+
+def wrap(path: Path | None, exc: UserError) -> ScenarioError:
+    """A user error raised while building a scenario's objects, prefixed with the file name."""
+    msg = str(exc)
+    return ScenarioError(msg if msg.startswith(f"{path}:") else f"{path}: {msg}")

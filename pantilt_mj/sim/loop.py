@@ -1,0 +1,475 @@
+"""The closed loop: the only module that knows both MuJoCo and the controller.
+
+One control tick: desired sample → encoder(true q) → cascaded HGO
+→ the controller (:mod:`pantilt_mj.control.base`; the hybrid law by default)
+→ saturated τ held in ``d.ctrl`` until the next tick, one row of
+the :class:`~pantilt_mj.sim.record.Record` written. The tick runs from MuJoCo's
+``mjcb_control`` on its own clock: it fires when ``d.time`` reaches the next
+tick time, so extra ``mj_forward`` calls (a viewer, a reset) never advance the
+observer or the law, and integrators that call the callback several times per
+step would still tick once per control period.
+
+Two engines run the same tick kernel (:func:`_tick`): ``"compiled"`` (the
+default, :mod:`pantilt_mj.sim.engine`: a numba ``cfunc`` is the callback, no
+Python per physics step) and ``"python"`` (the reference: a Python callback
+calls the kernel). Both give the same record to the bit. Python runs between
+chunks of ``mj_step(m, d, nstep)`` only: scenario events (actions), streaming
+(``on_chunk``), MuJoCo warning checks, Ctrl-C. Chunks end at every action's
+tick, so an action applies before its tick's first physics step.
+
+Notes on what is recorded: the true acceleration is MuJoCo's ``qacc`` as left
+by the previous physics step (the callback runs before this step's
+acceleration is computed), i.e. one physics step old.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import mujoco
+import numba
+import numpy as np
+
+from ..plant.dynamics import PlantParams
+from ..sensing.encoder import Encoder, encoder_read
+from ..control.base import KIND_USER, control_step
+from ..control.hybrid import G_TAUMAX, HybridLaw
+from ..sensing.observer import CascadedHGO, chgo_step
+from ..plant.model import JOINTS, drive_joint, encoder_qadr
+from .record import FIELDS, Record
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..control.base import BaselineLaw, UserLaw
+    from .engine import CompiledEngine
+
+__all__ = ["ClosedLoop", "RunResult", "Action", "installed_control", "ENGINES", "PythonEngine", "DIVERGENCE_Q",
+           "DIVERGENCE_TAU_FACTOR"]
+
+ENGINES = ("compiled", "python")
+
+# Divergence bounds: a joint more than a full turn from zero has lost the
+# trajectory (eq 42 stays within ±1.9 rad), and a torque command 100× the
+# actuator limit is no longer a controller acting on the plant.
+DIVERGENCE_Q = 2.0 * math.pi
+DIVERGENCE_TAU_FACTOR = 100.0
+
+STATUS_OK, STATUS_NONFINITE, STATUS_Q_BOUND, STATUS_TAU_BOUND, STATUS_FAULT = 0, 1, 2, 3, 4
+_REASONS = {
+    STATUS_FAULT: "controller fault: an exception in the tick kernel (printed on stderr); that tick is void",
+    STATUS_NONFINITE: "non-finite state or command",
+    STATUS_Q_BOUND: f"|q| beyond {DIVERGENCE_Q:.3f} rad",
+    STATUS_TAU_BOUND: f"|tau command| beyond {DIVERGENCE_TAU_FACTOR:g} x the torque limit",
+}
+
+
+@numba.njit(cache=True)
+def _sense(k: int, qpos: np.ndarray, qadr: np.ndarray, eadr: np.ndarray, noise: np.ndarray,
+           enc_params: np.ndarray, enc_buf: np.ndarray, enc_head: np.ndarray, Ad: np.ndarray, Bd: np.ndarray,
+           obs_x: np.ndarray, work: np.ndarray, est: np.ndarray) -> None:
+    """The tick's first half: link angles q (work[0]), the encoder's angles (work[2]) → encoder y (work[1])
+    → CHGO estimates ``est`` (3, n)."""
+    q = work[0]
+    y = work[1]
+    qe = work[2]
+    for j in range(qadr.shape[0]):
+        q[j] = qpos[qadr[j]]
+        qe[j] = qpos[eadr[j]]
+    encoder_read(qe, enc_params, noise[k], enc_buf, enc_head, y)
+    chgo_step(Ad, Bd, obs_x, y, est)
+
+
+@numba.njit(cache=True)
+def _actuate(
+    k: int, dt: float, qpos: np.ndarray, qvel: np.ndarray, qacc: np.ndarray, ctrl: np.ndarray, qfrc: np.ndarray,
+    dadr: np.ndarray, uadr: np.ndarray, des: np.ndarray, dist: np.ndarray, gains: np.ndarray, phi: np.ndarray,
+    work: np.ndarray, est: np.ndarray, law_out: np.ndarray, row: np.ndarray, afb: bool, cogging: np.ndarray,
+) -> int:
+    """The tick's second half: the controller's outputs → checks, delay ring, ``ctrl``, disturbance and
+    cogging torques, one record row."""
+    n = dadr.shape[0]
+    q = work[0]
+    y = work[1]
+    status = 0
+    for j in range(n):
+        tau = law_out[2, j]
+        if not (math.isfinite(tau) and math.isfinite(law_out[4, j]) and math.isfinite(q[j])):
+            status = 1
+            tau = 0.0
+        elif abs(q[j]) > DIVERGENCE_Q:
+            status = 2
+        elif abs(law_out[4, j]) > DIVERGENCE_TAU_FACTOR * gains[G_TAUMAX, j]:
+            status = 3
+        ring = work.shape[0] - 3
+        work[3 + k % ring, j] = tau
+        ctrl[uadr[j]] = work[3 + (k + 1) % ring, j]  # the command of tick k - d
+        if cogging[0, j] != 0.0:
+            qfrc[int(cogging[3, j])] = 0.0  # the rotor's own entry (the link's when rigid: set next)
+    for j in range(n):
+        qfrc[dadr[j]] = dist[k, j]
+    for j in range(n):
+        if cogging[0, j] != 0.0:
+            qfrc[int(cogging[3, j])] += cogging[0, j] * math.sin(cogging[1, j] * qpos[int(cogging[2, j])])
+    # one record row, in record.FIELDS order
+    row[0] = k * dt
+    for j in range(n):
+        row[1 + 0 * n + j] = q[j]
+        row[1 + 1 * n + j] = qvel[dadr[j]]
+        row[1 + 2 * n + j] = qacc[dadr[j]]
+        row[1 + 3 * n + j] = y[j]
+        row[1 + 4 * n + j] = est[0, j]
+        row[1 + 5 * n + j] = est[1, j]
+        row[1 + 6 * n + j] = est[2, j]
+        row[1 + 7 * n + j] = des[0, j]
+        row[1 + 8 * n + j] = des[1, j]
+        row[1 + 9 * n + j] = des[2, j]
+        row[1 + 10 * n + j] = law_out[0, j]
+        row[1 + 11 * n + j] = law_out[1, j]
+        row[1 + 12 * n + j] = ctrl[uadr[j]]
+        row[1 + 13 * n + j] = law_out[3, j]
+        row[1 + 14 * n + j] = phi[j] if afb else np.nan
+        row[1 + 15 * n + j] = phi[n + j]
+        row[1 + 16 * n + j] = dist[k, j]
+    return status
+
+
+@numba.njit(cache=True)
+def _true_state(qpos: np.ndarray, qvel: np.ndarray, qacc: np.ndarray, qadr: np.ndarray, dadr: np.ndarray,
+                est: np.ndarray) -> None:
+    """Test-only feedback: the true q, q̇ and (one physics step old) q̈ in place of the estimates."""
+    for j in range(qadr.shape[0]):
+        est[0, j] = qpos[qadr[j]]
+        est[1, j] = qvel[dadr[j]]
+        est[2, j] = qacc[dadr[j]]
+
+
+@numba.njit(cache=True)
+def _tick(
+    k: int, dt: float,
+    qpos: np.ndarray, qvel: np.ndarray, qacc: np.ndarray, ctrl: np.ndarray, qfrc: np.ndarray,
+    qadr: np.ndarray, dadr: np.ndarray, uadr: np.ndarray,
+    desired: np.ndarray, noise: np.ndarray, dist: np.ndarray,
+    enc_params: np.ndarray, enc_buf: np.ndarray, enc_head: np.ndarray,
+    Ad: np.ndarray, Bd: np.ndarray, obs_x: np.ndarray,
+    gains: np.ndarray, scal: np.ndarray, int_e: np.ndarray, mem: np.ndarray, phi: np.ndarray,
+    work: np.ndarray, est: np.ndarray, law_out: np.ndarray, row: np.ndarray, afb: bool,
+    eadr: np.ndarray, cogging: np.ndarray, kind: int, true_state: bool,
+) -> int:
+    """One control tick; returns a status code (0 ok).
+
+    ``work`` is (4 + d, n): q, y, the encoder's angle, then a ring of the last d + 1 torque commands (d: the
+    computation delay in ticks); the command of tick k is applied at tick k + d, zero before (d = 0: at
+    once). ``afb``: Φ̂ has a J column (LawConfig.has_J), so Ĵ is recorded.
+
+    ``qadr`` are the link angles (recorded, tracked), ``eadr`` (n,) the angles
+    the encoder reads (the same on a rigid plant; the rotor's on a compliant
+    one with a motor-side encoder). ``cogging`` (4, n): amplitude A [N·m],
+    periods N, the drive joint's qpos and dof address (integers as floats):
+    A sin(N q_drive) is added to ``qfrc_applied`` and held over the tick.
+
+    ``kind``: the built-in controller (:func:`pantilt_mj.control.base.control_step`). ``true_state`` (tests
+    only): the controller is fed the true state instead of the observer's estimates (the observer still
+    runs; the q_hat columns then hold what was fed).
+    """
+    _sense(k, qpos, qadr, eadr, noise, enc_params, enc_buf, enc_head, Ad, Bd, obs_x, work, est)
+    des = desired[k]
+    if true_state:
+        _true_state(qpos, qvel, qacc, qadr, dadr, est)
+    control_step(kind, k, est, des, gains, scal, int_e, mem, phi, law_out)
+    return _actuate(k, dt, qpos, qvel, qacc, ctrl, qfrc, dadr, uadr, des, dist, gains, phi, work, est, law_out,
+                    row, afb, cogging)
+
+
+assert list(FIELDS)[:17] == ["q", "qd", "qdd", "y", "q_hat", "qd_hat", "qdd_hat", "q_des", "qd_des",
+                             "qdd_des", "e", "r_h", "tau", "theta_hat", "J_hat", "Fs_hat", "tau_dist"]
+
+
+@dataclass(frozen=True)
+class Action:
+    """Something the loop does at a control tick (a scenario event): ``apply(loop, k)``; a negative tick: at reset."""
+
+    tick: int
+    apply: Callable[["ClosedLoop", int], None]
+    label: str = ""
+
+
+@dataclass
+class RunResult:
+    """What a run produced. ``status``: completed, diverged or interrupted."""
+
+    record: Record
+    status: str
+    t_end: float
+    reason: str = ""
+
+
+class installed_control:
+    """Context manager: install ``callback`` as ``mjcb_control``; restore the previous one on exit.
+
+    ``set_mjcb_control`` is process-global; the previous callback comes back
+    also when the body raises.
+    """
+
+    def __init__(self, callback: Callable[[mujoco.MjModel, mujoco.MjData], None]) -> None:
+        self._cb = callback
+        self._prev: object = None
+
+    def __enter__(self) -> "installed_control":
+        self._prev = mujoco.get_mjcb_control()
+        mujoco.set_mjcb_control(self._cb)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        mujoco.set_mjcb_control(self._prev)
+
+
+@dataclass
+class ClosedLoop:
+    """Encoder → CHGO → hybrid law on a MuJoCo pan-tilt, sampled at ``control_dt``.
+
+    ``desired``: shape (K, 3, n), q_d, q̇_d, q̈_d at every tick k·control_dt
+    (K ticks = the run). ``disturbance``: (K, n) external torque (N·m) held
+    over each tick, applied through ``qfrc_applied``. ``actions``: scenario
+    events applied at their tick, before the tick's first physics step
+    (pantilt_mj.sim.events). ``engine``: ``"compiled"`` or ``"python"`` (module
+    docstring).
+    ``noise_always``: pre-draw encoder noise even when the configured noise
+    is 0 (an event raises it at runtime). ``encoder_side``: "motor" or
+    "link" (default: motor on a compliant plant, else link; see
+    :func:`pantilt_mj.plant.model.encoder_qadr`). ``cogging``: (2, n) amplitude
+    [N·m] and periods per revolution of A sin(N q) on the drive joints
+    (default none). ``true_params``: the plant's true
+    parameters (events keep it current) and ``reference_period``: the
+    trajectory's T, both for the metrics; the loop itself does not use them.
+    ``compute_delay_ticks``: the torque computed at tick k is applied at tick
+    k + d (zero torque before tick d). ``law``: any controller of
+    :mod:`pantilt_mj.control.base` (the hybrid law, a baseline, a user's
+    controller: those run on the Python engine). ``true_state`` (tests only):
+    feed the controller the true state instead of the observer's estimates.
+    """
+
+    model: mujoco.MjModel
+    encoder: Encoder
+    observer: CascadedHGO
+    law: "HybridLaw | BaselineLaw | UserLaw"
+    desired: np.ndarray
+    control_dt: float
+    disturbance: np.ndarray | None = None
+    actions: Sequence[Action] = ()
+    noise_always: bool = False
+    true_params: PlantParams | None = None
+    reference_period: float | None = None
+    encoder_side: str | None = None
+    cogging: np.ndarray | None = None
+    compute_delay_ticks: int = 0
+    chunk_seconds: float = 0.1
+    on_chunk: Callable[[Record, int, int], None] | None = None
+    engine: str = "compiled"
+    true_state: bool = False
+    data: mujoco.MjData = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        m = self.model
+        self.n = len(JOINTS)
+        steps = self.control_dt / m.opt.timestep
+        self.steps_per_tick = int(round(steps))
+        if self.steps_per_tick < 1 or abs(steps - self.steps_per_tick) > 1e-9 * steps:
+            from ..errors import UserError
+            raise UserError(
+                f"simulation.control_rate: {1 / self.control_dt:g} Hz is not an integer divisor of the "
+                f"physics rate {1 / m.opt.timestep:g} Hz")
+        if self.engine not in ENGINES:
+            from ..errors import UserError
+            raise UserError(f"simulation.engine: must be one of {', '.join(ENGINES)}, got {self.engine!r}")
+        if m.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4:
+            from ..errors import UserError
+            raise UserError("plant.model: RK4 integrator calls mjcb_control four times a step; use implicitfast or Euler")
+        self.ticks = self.desired.shape[0]
+        self.qadr = np.array([m.joint(j).qposadr[0] for j in JOINTS], dtype=np.int64)
+        self.dadr = np.array([m.joint(j).dofadr[0] for j in JOINTS], dtype=np.int64)
+        self.uadr = np.array([m.actuator(j).id for j in JOINTS], dtype=np.int64)
+        self.eadr = encoder_qadr(m, self.encoder_side)
+        drive = [m.joint(drive_joint(m, j)) for j in JOINTS]
+        self.madr = np.array([d.qposadr[0] for d in drive], dtype=np.int64)  # rotor angles (= qadr when rigid)
+        self._cog = np.zeros((4, self.n))
+        if self.cogging is not None:
+            self._cog[:2] = self.cogging
+        self._cog[2] = self.madr
+        self._cog[3] = [d.dofadr[0] for d in drive]
+        self.data = mujoco.MjData(m)
+        if self.disturbance is None:
+            self.disturbance = np.zeros((self.ticks, self.n))
+        self.noise = self.encoder.draw_noise(self.ticks, always=self.noise_always)
+        self.record = Record(n=self.n, capacity=self.ticks)
+        self._work = np.zeros((4 + self.compute_delay_ticks, self.n))
+        self._est = np.zeros((3, self.n))
+        self._actions = sorted(self.actions, key=lambda a: a.tick)
+
+    # -- the callback -----------------------------------------------------
+    def tick_arrays(self) -> tuple[np.ndarray, ...]:
+        """The arrays of :func:`_tick` after the MuJoCo ones, in its argument order: up to the whole
+        record, whose row k the tick gets, then (after the ``afb`` flag) ``eadr`` and the cogging array
+        (the compiled engine unpacks the same list)."""
+        enc, obs, law = self.encoder, self.observer, self.law
+        return (self.qadr, self.dadr, self.uadr, self.desired, self.noise, self.disturbance,
+                enc.params, enc.buf, enc.head, obs.Ad, obs.Bd, obs.x,
+                law.gains, law.scal, law.int_e, law.mem, law.phi,
+                self._work, self._est, law.out, self.record.data, self.eadr, self._cog)
+
+    def _callback(self, m: mujoco.MjModel, d: mujoco.MjData) -> None:
+        if d.time < self._t_next or self._k >= self._stop:
+            return
+        k = self._k
+        *arrays, rec, eadr, cog = self.tick_arrays()
+        kind = getattr(self.law, "kind", 0)
+        try:
+            if kind == KIND_USER:
+                status = self._user_tick(k, d, arrays, rec[k], eadr, cog)
+                if status < 0:
+                    return
+            else:
+                status = _tick(k, self.control_dt, d.qpos, d.qvel, d.qacc, d.ctrl, d.qfrc_applied,
+                               *arrays, rec[k], self.law.config.has_J, eadr, cog, kind, self.true_state)
+        except Exception as exc:  # noqa: BLE001 - as the compiled engine: the run ends, the process goes on
+            print(f"pantilt_mj: tick {k}: {type(exc).__name__}: {exc}", file=sys.stderr)
+            self._stop, self._reason = k, _REASONS[STATUS_FAULT]
+            d.ctrl[:] = 0.0
+            return
+        self._k = k + 1
+        self.record.size = self._k
+        self._t_next = self._k * self.control_dt - 0.5 * m.opt.timestep
+        if status != STATUS_OK:
+            self._stop = self._k
+            self._reason = _REASONS[status]
+            d.ctrl[:] = 0.0
+
+    def _user_tick(self, k: int, d: mujoco.MjData, arrays: list[np.ndarray], row: np.ndarray, eadr: np.ndarray,
+                   cog: np.ndarray) -> int:
+        """A user's controller: compiled sensing, the Python step, compiled actuation; -1 when the step failed
+        (the run ends with its reason, ``ctrl`` zero, that tick not recorded)."""
+        (qadr, dadr, uadr, desired, noise, dist, enc_p, enc_b, enc_h, Ad, Bd, obs_x,
+         gains, _scal, _int_e, _mem, phi, work, est, out) = arrays
+        _sense(k, d.qpos, qadr, eadr, noise, enc_p, enc_b, enc_h, Ad, Bd, obs_x, work, est)
+        if self.true_state:
+            _true_state(d.qpos, d.qvel, d.qacc, qadr, dadr, est)
+        des = desired[k]
+        des.flags.writeable = False  # a view: the loop's desired array itself stays writable
+        est.flags.writeable = False
+        try:
+            reason = self.law.step(k, est, des)
+        finally:
+            est.flags.writeable = True
+        if reason:
+            self._stop, self._reason = k, reason
+            d.ctrl[:] = 0.0
+            return -1
+        return _actuate(k, self.control_dt, d.qpos, d.qvel, d.qacc, d.ctrl, d.qfrc_applied, dadr, uadr, des, dist,
+                        gains, phi, work, est, out, row, False, cog)
+
+    # -- running ----------------------------------------------------------
+    def reset(self, q0: np.ndarray | None = None) -> None:
+        """Reset plant, encoder, observer and law; the plant starts at rest at ``q0`` (default q_d(0))."""
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        q0 = self.desired[0, 0] if q0 is None else np.asarray(q0, dtype=float)
+        d.qpos[self.qadr] = q0
+        d.qpos[self.madr] = q0  # a compliant drive starts with its spring relaxed
+        self.encoder.reset(q0)
+        self.observer.reset(self.encoder.read(q0))
+        self.law.reset()
+        self._work[:] = 0.0  # no torque command pending from an earlier run
+        # actions with a negative tick run here, before the first physics step (events: restore nominal values)
+        pre = 0
+        while pre < len(self._actions) and self._actions[pre].tick < 0:
+            self._actions[pre].apply(self, -1)
+            pre += 1
+        self.record.size = 0
+        self._k, self._ai, self._t_next = 0, pre, -0.5 * m.opt.timestep
+        self._stop = self.ticks
+        self._reason = ""
+
+    def _warning(self) -> str:
+        bad = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS,
+               mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADCTRL)
+        for w in bad:
+            if self.data.warning[int(w)].number > 0:
+                return f"MuJoCo warning {w.name}"
+        return ""
+
+    def control(self) -> "PythonEngine | CompiledEngine":
+        """The engine (a context manager with ``step(nstep)``) that ticks this loop's data."""
+        if self.engine == "python" or getattr(self.law, "kind", 0) == KIND_USER:
+            return PythonEngine(self)
+        from .engine import CompiledEngine
+
+        return CompiledEngine(self)
+
+    def run(self, q0: np.ndarray | None = None) -> RunResult:
+        """Run all ticks (or until divergence). KeyboardInterrupt propagates after the
+        record is consistent; ``self.result`` then holds the partial run."""
+        self.reset(q0)
+        chunk_ticks = max(1, int(round(self.chunk_seconds / self.control_dt)))
+        sent = 0
+        status = "completed"
+        self.result = RunResult(self.record, "interrupted", 0.0)
+        acts = self._actions
+        try:
+            with self.control() as engine:
+                while self._k < self._stop:
+                    while self._ai < len(acts) and acts[self._ai].tick <= self._k:
+                        acts[self._ai].apply(self, self._k)
+                        self._ai += 1
+                    target = min(self._k + chunk_ticks, self._stop)
+                    if self._ai < len(acts):
+                        target = min(target, acts[self._ai].tick)
+                    # ticks k..target-1, each held for its whole control period
+                    engine.step((target - self._k) * self.steps_per_tick)
+                    warn = self._warning()
+                    if warn and not self._reason:
+                        self._stop = self._k
+                        self._reason = warn
+                    if self.on_chunk is not None and self._k > sent and (
+                            self._k - sent >= chunk_ticks or self._k >= self._stop):
+                        self.on_chunk(self.record, sent, self._k)
+                        sent = self._k
+        except KeyboardInterrupt:
+            self.result = RunResult(self.record, "interrupted", self._t_end(), "interrupted by the user")
+            raise
+        if self._reason:
+            status = "diverged"
+        self.result = RunResult(self.record, status, self._t_end(), self._reason)
+        return self.result
+
+    def _t_end(self) -> float:
+        return float(self.record.t[-1]) if self.record.size else 0.0
+
+
+def loop_callback_installed() -> bool:
+    """Whether ``mjcb_control`` is now a closed loop's (either engine): a run is in progress in this process."""
+    cb = mujoco.get_mjcb_control()
+    eng = sys.modules.get(f"{__package__}.engine")
+    return isinstance(getattr(cb, "__self__", None), ClosedLoop) or (eng is not None and cb is eng.control.ctypes)
+
+
+class PythonEngine(installed_control):
+    """The reference engine: :meth:`ClosedLoop._callback` (Python) is ``mjcb_control`` while entered.
+
+    Its callback belongs to one loop, so it refuses to start while another run is in progress.
+    """
+
+    def __init__(self, loop: ClosedLoop) -> None:
+        super().__init__(loop._callback)
+        self.loop = loop
+
+    def __enter__(self) -> "PythonEngine":
+        if loop_callback_installed():
+            raise RuntimeError("the Python engine runs one loop at a time and another run is in progress "
+                               "in this process (mjcb_control is process-global); use the compiled engine")
+        return super().__enter__()
+
+    def step(self, nstep: int) -> None:
+        """``nstep`` physics steps."""
+        mujoco.mj_step(self.loop.model, self.loop.data, nstep)

@@ -1,0 +1,250 @@
+"""The sweep engine: every (point, variant, seed) as one task on a Dask distributed cluster.
+
+By default a ``LocalCluster`` on the loopback interface with one single-threaded
+worker process per core; ``scheduler`` submits to a running cluster instead.
+One task is one run of one variant in a worker process: MuJoCo's
+``mjcb_control`` is process-global, so a worker runs one task at a time (a
+lock guards it even on a worker started with several threads). At most a
+small window of tasks is in flight (a few per worker thread), so a 100 000-point
+sweep never holds 100 000 futures. Workers return flat rows; the client
+stores them as they arrive (:mod:`pantilt_mj.sweep.store`).
+
+The point's scenario is the base file's TOML table with the point's overrides,
+validated by the same :class:`~pantilt_mj.scenario.schema.Scenario` model and run by
+the same :func:`pantilt_mj.runner.run_variant` as ``pantilt-mj run``, so a
+point's metrics equal that command's to the bit.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+import signal
+import sys
+import threading
+import time
+import warnings
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..errors import UserError
+from ..plant.model import JOINTS
+from .spec import Sweep
+from .store import METRICS, Store
+
+__all__ = ["run_task", "metric_row", "execute", "Executed", "WINDOW_PER_THREAD"]
+
+WINDOW_PER_THREAD = 4  # tasks in flight per worker thread: enough to keep workers busy between results
+_RUN_LOCK = threading.Lock()  # mjcb_control is process-global: one run per process at a time
+
+
+def _number(x: object) -> float | None:
+    return float(x) if isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) else None
+
+
+def metric_row(m: dict) -> dict:
+    """The flat, scalar part of a run's metrics.json (see sweep_store.METRICS)."""
+    row: dict[str, object] = {"status": m["status"], "reason": m["reason"], "t_end": m["t_end"],
+                              "wall_s": m["timing"]["wall_s"]}
+    for ax in JOINTS:
+        a = m["axes"][ax]
+        for name in METRICS:
+            v = a["last_period"]["rms_e_deg"] if name == "last_period_rms_e_deg" else a.get(name)
+            row[f"{ax}_{name}"] = _number(v)
+    return row
+
+
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
+
+
+def _record(vr, path: Path, point: dict) -> None:  # noqa: ANN001 - runner.VariantRun
+    """Write one run's Rerun recording (as `pantilt-mj run` writes it; ``scenario_text`` is the base
+    file's, ``sweep_point`` the point's axis and drawn plant values as JSON)."""
+    import json
+
+    import numpy as np
+
+    from ..sim.events import event_spans
+    from ..output.recording import Recorder
+
+    sc, loop = vr.scenario, vr.loop
+    meta = {"scenario": sc.name, "scenario_file": str(sc.path), "scenario_text": sc.text,
+            "variant": vr.variant, "seed": vr.seed, "sweep_point": json.dumps(point)}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    rec = Recorder(path, loop.model, roots=["run"], meta=meta, force=True,
+                   true_params={"J": np.asarray(loop.true_params.J), "Fs": np.asarray(loop.true_params.Fs)})
+    try:
+        rec.log_chunk("run", vr.record, 0, vr.record.size)
+        rec.log_events("run", event_spans(sc))
+        rec.finish(vr.metrics)
+    finally:
+        rec.close()
+
+
+def run_task(task: dict) -> dict:
+    """Run one (point, variant, seed) in this process; always a row (status "failed" on an exception).
+
+    ``task``: point, seed, variant, values (axis columns), plant (drawn values), scenario (the TOML
+    table), base_path, base_text, record (a .rrd path or None).
+    """
+    from ..runner import run_variant
+    from ..scenario.schema import scenario_from_dict
+
+    t0 = time.perf_counter()
+    row: dict[str, object] = {"point": task["point"], "seed": task["seed"], "variant": task["variant"],
+                              **task["values"], **task["plant"]}
+    try:
+        sc = scenario_from_dict(task["scenario"], Path(task["base_path"]), task["base_text"])
+        with _RUN_LOCK:
+            vr = run_variant(sc, task["variant"], seed=task["seed"])
+        row.update(metric_row(vr.metrics))
+        if task["record"]:
+            _record(vr, Path(task["record"]), {"point": task["point"], **task["values"], **task["plant"]})
+    except Exception as exc:  # noqa: BLE001 - a failed point is a row, the sweep goes on
+        row.update(status="failed", reason=_one_line(exc))
+    row["point_wall_s"] = time.perf_counter() - t0
+    return row
+
+
+def _tasks(sweep: Sweep, store: Store) -> Iterator[dict]:
+    """The tasks not yet in the store, lazily, in the sweep's order."""
+    record = set(sweep.spec.record)
+    for p in sweep.points:
+        for v in sweep.variants:
+            if (p.point, v, p.seed) in store.done:
+                continue
+            rrd = store.record_dir / f"p{p.point}_s{p.seed}_{v}.rrd" if p.point in record else None
+            yield {"point": p.point, "seed": p.seed, "variant": v, "values": p.values, "plant": p.plant,
+                   "scenario": sweep.scenario_table(p), "base_path": str(sweep.base_path), "base_text": sweep.base_text,
+                   "record": None if rrd is None else str(rrd.resolve())}
+
+
+def _main_thread() -> bool:
+    return threading.current_thread() is threading.main_thread()
+
+
+class _Cluster:
+    """A Dask client: on a new LocalCluster (``workers`` processes), or on the scheduler at ``address``."""
+
+    def __init__(self, workers: int | None, address: str | None) -> None:
+        from distributed import Client, LocalCluster
+
+        self.cluster = None
+        if address:
+            try:
+                self.client = Client(address, timeout="10s")
+            except (OSError, TimeoutError) as exc:
+                raise UserError(f"--scheduler: cannot connect to {address}: {_one_line(exc)}") from None
+        else:
+            n = workers or os.cpu_count() or 1
+            # worker processes inherit an ignored SIGINT: Ctrl-C in a terminal reaches the whole process
+            # group, and only this process should handle it (closing the cluster), not print one
+            # traceback per worker
+            old = signal.signal(signal.SIGINT, signal.SIG_IGN) if _main_thread() else None
+            try:
+                with warnings.catch_warnings():  # the scheduler's HTTP endpoint on another loopback port:
+                    warnings.filterwarnings("ignore", message="Port .* is already in use")  # harmless
+                    self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                                host="127.0.0.1", dashboard_address=None,
+                                                silence_logs=logging.ERROR)
+            finally:
+                if old is not None:
+                    signal.signal(signal.SIGINT, old)
+            self.client = Client(self.cluster)
+
+    def threads(self) -> int:
+        return max(1, sum(self.client.nthreads().values()))
+
+    def close(self) -> None:
+        try:
+            self.client.close(timeout=10)
+        finally:
+            if self.cluster is not None:
+                self.cluster.close(timeout=10)
+
+
+def _progress(total: int, initial: int, enabled: bool):  # noqa: ANN202 - tqdm or None
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, initial=initial, unit="run", file=sys.stderr, dynamic_ncols=True, smoothing=0.05)
+
+
+def _row_of(fut, task: dict) -> dict:  # noqa: ANN001 - distributed.Future
+    """The future's row; an exception on the cluster's side (a worker lost too often) is a failed row."""
+    try:
+        return fut.result()
+    except KeyboardInterrupt:
+        raise
+    except Exception as exc:  # noqa: BLE001 - e.g. distributed.KilledWorker
+        if "KeyboardInterrupt" in type(exc).__name__ or "RunInterrupted" in type(exc).__name__:
+            raise KeyboardInterrupt from None
+        return {"point": task["point"], "seed": task["seed"], "variant": task["variant"], **task["values"],
+                **task["plant"], "status": "failed", "reason": _one_line(exc)}
+
+
+@dataclass
+class Executed:
+    """What :func:`execute` did: tasks run, wall time (s) to start the cluster and to the last result, threads."""
+
+    runs: int = 0
+    cluster_s: float = 0.0
+    wall_s: float = 0.0
+    threads: int = 0
+
+
+def execute(sweep: Sweep, store: Store, workers: int | None = None, scheduler: str | None = None,
+            progress: bool = True) -> Executed:
+    """Run every task missing from ``store``. KeyboardInterrupt propagates after the rows already
+    received are flushed to the store."""
+    from distributed import as_completed
+
+    t0 = time.perf_counter()
+    total = len(sweep.points) * len(sweep.variants)
+    todo = _tasks(sweep, store)
+    first = next(todo, None)
+    stats = Executed()
+    if first is None:
+        return stats
+    bar = _progress(total, len(store.done), progress and sys.stderr.isatty())
+    cl = _Cluster(workers, scheduler)
+    stats.cluster_s = time.perf_counter() - t0
+    try:
+        stats.threads = cl.threads()
+        window = WINDOW_PER_THREAD * stats.threads
+        pending: dict[str, dict] = {}
+
+        def submit(task: dict):  # noqa: ANN202
+            key = f"pantilt-{task['point']}-{task['variant']}-{task['seed']}-{os.urandom(4).hex()}"
+            pending[key] = task
+            return cl.client.submit(run_task, task, key=key, pure=False)
+
+        ac = as_completed([submit(first)])
+        for _ in range(window - 1):
+            task = next(todo, None)
+            if task is None:
+                break
+            ac.add(submit(task))
+        for fut in ac:
+            store.add(_row_of(fut, pending.pop(fut.key)))
+            stats.runs += 1
+            stats.wall_s = time.perf_counter() - t0
+            if bar is not None:
+                bar.update(1)
+            task = next(todo, None)
+            if task is not None:
+                ac.add(submit(task))
+    finally:
+        if bar is not None:
+            bar.close()
+        store.flush()
+        try:
+            cl.close()
+        except Exception:  # noqa: BLE001 - shutting down after Ctrl-C; the rows are stored
+            pass
+    return stats

@@ -1,0 +1,400 @@
+"""Sweep files: schema, validation and expansion into points.
+
+A sweep file (TOML, ``sweeps/``) names a base scenario and the axes to vary::
+
+    base = "../scenarios/paper.toml"      # relative to the sweep file
+    variants = ["afb", "no_afb"]          # default: every variant of the base
+    baseline = "no_afb"                   # ratios are variant / baseline
+    seeds = 32                            # or a list, e.g. [0, 1, 7]
+    plant_perturbation = 0.10             # each plant parameter within ±10 % of nominal
+    record = [0]                          # point ids to record (.rrd)
+
+    [[axes]]                              # a grid axis: its values
+    key = "observer.eps1"                 # any scenario key by its dotted path
+    values = [0.002, 0.005, 0.01]
+
+    [[axes]]                              # a random axis: ``count`` draws
+    key = ["controller.Upsilon.0", "controller.Upsilon.1"]   # tied keys: one value
+    name = "Upsilon_J"
+    range = [1.0, 100.0]
+    distribution = "loguniform"
+    count = 4
+
+Axes combine as a Cartesian product; a *point* is one combination, run with
+every seed and every variant. Random axes are drawn once for the sweep
+(seeded by ``axes_seed``), so every seed and variant sees the same values and
+the statistics stay paired. A point's plant perturbation is drawn from its
+seed alone: the same seed gives the same plant at every point and for every
+variant (common random numbers).
+
+Every point's scenario is built (the base file's TOML table with the point's
+overrides) and validated by :class:`pantilt_mj.scenario.schema.Scenario` before
+anything runs; a bad sweep file is one :class:`~pantilt_mj.errors.UserError`
+line ``FILE: key.path: reason``.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import itertools
+import json
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Annotated, Literal, Union
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from ..errors import ScenarioError, UserError
+from ..plant.model import JOINTS, load_model, read_params
+from ..scenario.schema import Scenario, _format, scenario_from_dict
+
+__all__ = ["Axis", "SweepFile", "Point", "Sweep", "load_sweep", "PERTURBED", "perturbation_columns"]
+
+# Plant parameters the perturbation draws, in draw order (per-joint ones per joint).
+PERTURBED = ("J", "Fs", "Fv", "m1", "m2", "l1", "l2")
+_PER_JOINT = ("J", "Fs", "Fv")
+_PERTURB_STREAM = 0x5EED  # the perturbation's random stream, independent of the encoder's and the events'
+_AXES_STREAM = 0xA4E5
+
+
+def perturbation_columns() -> list[str]:
+    """Column names of the drawn plant values: ``plant.J.pan`` … ``plant.l2``."""
+    return [f"plant.{p}.{j}" for p in _PER_JOINT for j in JOINTS] + [f"plant.{p}" for p in PERTURBED[3:]]
+
+
+Scalar = Union[bool, int, float, str]
+Value = Union[Scalar, list[Scalar], list[list[float]]]
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+
+class Axis(_Section):
+    """One swept key: its ``values`` (a grid axis), or ``count`` draws from ``distribution`` over ``range``."""
+
+    key: str | Annotated[list[str], Field(min_length=1)] = Field(
+        description="dotted scenario key, e.g. 'observer.eps1', 'controller.Upsilon.0', 'events.0.at'; "
+                    "a list of keys ties them to one value")
+    name: str = Field("", description="column name; default the key (keys joined by '+')")
+    values: list[Value] | None = Field(None, description="the values of a grid axis")
+    range: Annotated[list[float], Field(min_length=2, max_length=2)] | None = Field(
+        None, description="[low, high] of a random axis; for 'normal', mean ± 2σ")
+    distribution: Literal["uniform", "loguniform", "normal"] | None = Field(
+        None, description="the random axis's distribution")
+    count: int | None = Field(None, gt=0, description="number of draws of a random axis")
+
+    @model_validator(mode="after")
+    def _one_kind(self) -> "Axis":
+        grid = self.values is not None
+        rand = [x is not None for x in (self.range, self.distribution, self.count)]
+        if grid and any(rand):
+            raise ValueError("give values, or range + distribution + count, not both")
+        if not grid and not all(rand):
+            raise ValueError("needs values, or range + distribution + count")
+        if grid and not self.values:
+            raise ValueError("values: empty axis")
+        if self.range is not None:
+            lo, hi = self.range
+            if not lo < hi:
+                raise ValueError(f"range: low must be below high, got {self.range}")
+            if self.distribution == "loguniform" and lo <= 0:
+                raise ValueError(f"range: loguniform needs a positive low, got {lo}")
+        return self
+
+    @property
+    def keys(self) -> list[str]:
+        return [self.key] if isinstance(self.key, str) else list(self.key)
+
+    @property
+    def column(self) -> str:
+        return self.name or "+".join(self.keys)
+
+    def draw(self, rng: np.random.Generator) -> list[float]:
+        """The random axis's ``count`` values, sorted (a grid axis returns its values)."""
+        if self.values is not None:
+            return list(self.values)
+        lo, hi = self.range  # type: ignore[misc]
+        if self.distribution == "uniform":
+            x = rng.uniform(lo, hi, self.count)
+        elif self.distribution == "loguniform":
+            x = np.exp(rng.uniform(math.log(lo), math.log(hi), self.count))
+        else:
+            x = rng.normal((lo + hi) / 2, (hi - lo) / 4, self.count)
+        return [float(v) for v in np.sort(x)]
+
+
+class SweepFile(_Section):
+    """A whole sweep file."""
+
+    base: str = Field(description="the base scenario, relative to the sweep file")
+    description: str = Field("", description="what the sweep asks")
+    variants: Annotated[list[str], Field(min_length=1)] | None = Field(
+        None, description="variants to run at every point (default: all of the base scenario's)")
+    baseline: str = Field("no_afb", description="the variant the others are divided by")
+    seeds: Annotated[int, Field(gt=0)] | Annotated[list[Annotated[int, Field(ge=0)]], Field(min_length=1)] | None = Field(
+        None, description="a count (seeds 0..N-1) or a list; default the base scenario's seed")
+    plant_perturbation: float = Field(0.0, ge=0, lt=1, description="each plant parameter (J, Fs, Fv, m1, m2, l1, l2) "
+                                      "drawn uniformly within ± this fraction of nominal, from the point's seed")
+    axes_seed: int = Field(0, ge=0, description="seed of the random axes' draws")
+    axes: list[Axis] = Field(default_factory=list, description="[[axes]]: the swept keys")
+    record: list[Annotated[int, Field(ge=0)]] = Field(
+        default_factory=list, description="point ids to record as .rrd (every seed and variant of each)")
+
+    @model_validator(mode="after")
+    def _unique(self) -> "SweepFile":
+        cols = [a.column for a in self.axes]
+        if len(set(cols)) != len(cols):
+            raise ValueError("axes: two axes with the same name")
+        if isinstance(self.seeds, list) and len(set(self.seeds)) != len(self.seeds):
+            raise ValueError(f"seeds: repeated seed in {self.seeds}")
+        if self.variants is not None and len(set(self.variants)) != len(self.variants):
+            raise ValueError(f"variants: repeated variant in {self.variants}")
+        return self
+
+    def seed_list(self, default: int) -> list[int]:
+        if self.seeds is None:
+            return [default]
+        return list(range(self.seeds)) if isinstance(self.seeds, int) else list(self.seeds)
+
+
+@dataclass
+class Point:
+    """One combination of axis values at one seed: its id, seed, axis values and drawn plant values."""
+
+    point: int
+    seed: int
+    values: dict[str, object]                  # column → the axis value (lists as JSON text)
+    plant: dict[str, float]                    # drawn plant values by column (empty without perturbation)
+    overrides: dict[str, object] = field(repr=False)  # dotted scenario key → value, in the order applied
+
+
+@dataclass
+class Sweep:
+    """A validated sweep: its file, the base scenario and the expanded points."""
+
+    path: Path
+    text: str
+    spec: SweepFile
+    base_path: Path
+    base_text: str
+    base: Scenario
+    base_raw: dict
+    variants: list[str]
+    points: list[Point]
+    columns: dict[str, str]  # axis column → "float64" | "int64" | "bool" | "string" (JSON text for lists)
+
+    @property
+    def sweep_sha256(self) -> str:
+        return hashlib.sha256(self.text.encode()).hexdigest()
+
+    @property
+    def base_sha256(self) -> str:
+        return hashlib.sha256(self.base_text.encode()).hexdigest()
+
+    def scenario_table(self, point: Point) -> dict:
+        """The TOML table ``point`` runs: the base file's with the point's overrides applied."""
+        table = copy.deepcopy(self.base_raw)
+        for k, v in point.overrides.items():
+            _set(table, k, copy.deepcopy(v))
+        return table
+
+    def tasks(self) -> list[tuple[int, str, int]]:
+        """Every (point, variant, seed) the sweep runs, in submission order."""
+        return [(p.point, v, p.seed) for p in self.points for v in self.variants]
+
+
+def _fail(path: Path, where: str, msg: str) -> UserError:
+    return UserError(f"{path}: {where}: {msg}")
+
+
+def _walk(node: object, parts: list[str]) -> tuple[bool, object]:
+    """Follow ``parts`` through dicts and lists; (found, value)."""
+    for p in parts:
+        if isinstance(node, dict) and p in node:
+            node = node[p]
+        elif isinstance(node, list) and p.isdigit() and int(p) < len(node):
+            node = node[int(p)]
+        else:
+            return False, None
+    return True, node
+
+
+def _check_key(path: Path, where: str, key: str, schema_view: dict, raw: dict) -> None:
+    """A key must name a scenario field (list entries must exist in the base file)."""
+    parts = key.split(".")
+    if not key or any(not p for p in parts):
+        raise _fail(path, where, f"not a dotted key, got {key!r}")
+    if _walk(raw, parts)[0]:
+        return  # set in the base file (under its own spelling, e.g. an alias such as events.N.at)
+    node: object = schema_view
+    for i, p in enumerate(parts):
+        if isinstance(node, dict) and p in node:
+            node = node[p]
+        elif isinstance(node, list) and p.isdigit():
+            if int(p) >= len(node):
+                raise _fail(path, where, f"{'.'.join(parts[:i + 1])}: index {p} out of range "
+                                         f"(the base scenario has {len(node)})")
+            node = node[int(p)]
+        elif node is None and i == len(parts) - 1:
+            return  # an optional table the base file leaves unset (a variant's controller)
+        else:
+            at = ".".join(parts[:i + 1])
+            raise _fail(path, where, f"{at}: no such key in the scenario schema, got {key!r}")
+    found, _ = _walk(raw, parts[:-1])
+    if not found and any(p.isdigit() for p in parts[:-1]):
+        raise _fail(path, where, f"{key}: its list is not set in the base scenario")
+
+
+def _set(raw: dict, key: str, value: object) -> None:
+    node = raw
+    parts = key.split(".")
+    for p in parts[:-1]:
+        if isinstance(node, list):
+            node = node[int(p)]
+        else:
+            node = node.setdefault(p, {})
+    if isinstance(node, list):
+        node[int(parts[-1])] = value
+    else:
+        node[parts[-1]] = value
+
+
+def _column_type(values: list[object]) -> str:
+    if all(isinstance(v, bool) for v in values):
+        return "bool"
+    if all(isinstance(v, int) and not isinstance(v, bool) for v in values):
+        return "int64"
+    if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
+        return "float64"
+    return "string"
+
+
+def _perturb(nominal, seed: int, frac: float) -> dict[str, float]:  # noqa: ANN001 - PlantParams
+    """Each plant parameter × (1 + frac·U(−1, 1)), drawn from ``seed`` in PERTURBED order."""
+    rng = np.random.default_rng([_PERTURB_STREAM, seed])
+    out: dict[str, float] = {}
+    for p in PERTURBED:
+        nom = np.atleast_1d(np.asarray(getattr(nominal, p), dtype=float))
+        drawn = nom * (1.0 + frac * rng.uniform(-1.0, 1.0, nom.shape))
+        if p in _PER_JOINT:
+            out.update({f"plant.{p}.{j}": float(x) for j, x in zip(JOINTS, drawn)})
+        else:
+            out[f"plant.{p}"] = float(drawn[0])
+    return out
+
+
+def _plant_overrides(drawn: dict[str, float]) -> dict[str, object]:
+    """Drawn values as ``[plant]`` keys (per-joint ones as 2-lists)."""
+    out: dict[str, object] = {p: [drawn[f"plant.{p}.{j}"] for j in JOINTS] for p in _PER_JOINT}
+    out.update({p: drawn[f"plant.{p}"] for p in PERTURBED[3:]})
+    return out
+
+
+def load_sweep(path: str | Path) -> Sweep:
+    """Read a sweep file, validate it and every point's scenario; raise UserError (one line) on any problem."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+        raw = tomllib.loads(text)
+    except FileNotFoundError:
+        raise UserError(f"{path}: sweep file not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise UserError(f"{path}: cannot read: {exc}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise UserError(f"{path}: TOML syntax error: {exc}") from None
+    try:
+        spec = SweepFile(**raw)
+    except ValidationError as exc:
+        raise UserError(f"{path}: {_format(exc)}") from None
+
+    base_path = (path.parent / spec.base).resolve()
+    try:
+        base_text = base_path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError):
+        raise _fail(path, "base", f"cannot read the base scenario, got {spec.base!r}") from None
+    try:
+        base_raw = tomllib.loads(base_text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{base_path}: TOML syntax error: {exc}") from None
+    base = scenario_from_dict(copy.deepcopy(base_raw), base_path, base_text)
+
+    variants = spec.variants or list(base.variants)
+    for v in variants:
+        if v not in base.variants:
+            raise _fail(path, "variants", f"{v!r} is not a variant of {spec.base} (has {', '.join(base.variants)})")
+    if spec.baseline not in variants:
+        raise _fail(path, "baseline", f"{spec.baseline!r} is not among the variants run ({', '.join(variants)})")
+
+    schema_view = base.model_dump()
+    for i, ax in enumerate(spec.axes):
+        for k in ax.keys:
+            _check_key(path, f"axes.{i}.key", k, schema_view, base_raw)
+    rng = np.random.default_rng([_AXES_STREAM, spec.axes_seed])
+    axis_values = [ax.draw(rng) for ax in spec.axes]
+    columns = {ax.column: _column_type(vals) for ax, vals in zip(spec.axes, axis_values)}
+    seeds = spec.seed_list(base.simulation.seed)
+
+    points: list[Point] = []
+    nominal_cache: dict[str, object] = {}
+    combos = list(itertools.product(*axis_values))
+    first_with: dict[tuple[int, int], int] = {}  # (axis, value index) → the first point that has it
+    for pid, idx in enumerate(itertools.product(*(range(len(v)) for v in axis_values))):
+        for i, j in enumerate(idx):
+            first_with.setdefault((i, j), pid)
+    build_check = sorted(set(first_with.values()) | {0})
+    for pid, combo in enumerate(combos):
+        point_raw = copy.deepcopy(base_raw)
+        values, overrides = {}, {}
+        for ax, val in zip(spec.axes, combo):
+            for k in ax.keys:
+                _set(point_raw, k, copy.deepcopy(val))
+                overrides[k] = val
+            values[ax.column] = json.dumps(val) if columns[ax.column] == "string" else val
+        where = ", ".join(f"{c}={v}" for c, v in values.items()) or "base"
+        try:
+            sc = scenario_from_dict(copy.deepcopy(point_raw), base_path, base_text)
+        except ScenarioError as exc:
+            msg = str(exc).removeprefix(f"{base_path}: ")
+            raise _fail(path, f"point {pid} ({where})", msg) from None
+        for s in seeds:
+            extra: dict[str, object] = {"simulation.seed": s}
+            drawn: dict[str, float] = {}
+            if spec.plant_perturbation > 0:
+                key = json.dumps(sc.plant.overrides(), sort_keys=True) + str(sc.model_path())
+                if key not in nominal_cache:
+                    try:
+                        nominal_cache[key] = read_params(load_model(sc.model_path(), sc.plant.overrides()))
+                    except UserError as exc:
+                        raise _fail(path, f"point {pid} ({where})", str(exc)) from None
+                drawn = _perturb(nominal_cache[key], s, spec.plant_perturbation)
+                extra.update({f"plant.{k}": v for k, v in _plant_overrides(drawn).items()})
+            points.append(Point(pid, s, values, drawn, overrides | extra))
+    sweep = Sweep(path, text, spec, base_path, base_text, base, base_raw, variants, points, columns)
+    _check_builds(sweep, [next(p for p in points if p.point == pid) for pid in build_check])
+    for r in spec.record:
+        if r >= len(combos):
+            raise _fail(path, "record", f"no point {r} (the sweep has {len(combos)}: 0..{len(combos) - 1})")
+    return sweep
+
+
+def _check_builds(sweep: Sweep, points: list[Point]) -> None:
+    """Build (not run) every variant's loop at ``points`` — one point for each value of each axis — so a
+    value refused beyond the schema (a control rate that does not divide the physics rate, a plant
+    override the model cannot take) is a one-line error before anything runs, as `pantilt-mj validate`
+    finds it. A refusal that needs two axes' values together is a failed row instead."""
+    from ..runner import build_loop
+
+    for p in points:
+        sc = scenario_from_dict(sweep.scenario_table(p), sweep.base_path, sweep.base_text)
+        for v in sweep.variants:
+            try:
+                build_loop(sc, v, duration=2.0 / sc.simulation.control_rate)
+            except UserError as exc:
+                where = ", ".join(f"{c}={x}" for c, x in p.values.items()) or "base"
+                msg = str(exc).removeprefix(f"{sweep.base_path}: ")
+                raise _fail(sweep.path, f"point {p.point} ({where}) [{v}]", msg) from None
