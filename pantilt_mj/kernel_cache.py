@@ -1,9 +1,9 @@
 """Numba's on-disk kernel cache, kept consistent across the package's files.
 
 numba keys a cached kernel on its own source file's time stamp and size only. The tick
-kernel in ``loop.py`` and the engine's cfunc in ``engine.py`` inline kernels from other
+kernel in ``sim/tick.py`` and the engine's cfunc in ``engine.py`` inline kernels from other
 files (the law, the baselines, the observer, the encoder), so after one of those changes
-(an edit, a merge, an upgrade that leaves ``loop.py`` as it was) numba would load the old
+(an edit, a merge, an upgrade that leaves ``tick.py`` as it was) numba would load the old
 compiled tick and run the old law without a word. At import, :func:`ensure_fresh`
 compares a digest of every kernel source file with the one stored beside the cache and,
 when it differs, deletes the package's cached kernels, so numba compiles them afresh (once,
@@ -26,8 +26,9 @@ def kernel_modules(pkg: Path) -> list[Path]:
     """Every module of ``pkg`` (relative path, sorted) with a ``cache=True`` numba kernel: derived
     from the sources, so a new kernel module is guarded without editing a list; any of them may be
     inlined into the tick."""
+    me = Path(__file__).resolve()
     return sorted(f.relative_to(pkg) for f in pkg.rglob("*.py")
-                  if "__pycache__" not in f.parts and _MARK in f.read_text(encoding="utf-8"))
+                  if "__pycache__" not in f.parts and f.resolve() != me and _MARK in f.read_text(encoding="utf-8"))
 
 
 def _digest(pkg: Path, modules: list[Path]) -> str:

@@ -34,7 +34,8 @@ def test_the_kernel_list_is_derived_from_the_sources(tmp_path):
     pkg = _package(tmp_path)
     assert [p.as_posix() for p in kernel_modules(pkg)] == sorted(KERNELS)
     real = {p.as_posix() for p in kernel_modules(Path(__import__("pantilt_mj").__file__).parent)}
-    assert {"sim/loop.py", "sim/engine.py", "control/hybrid.py", "sensing/observer.py"} <= real
+    assert {"sim/tick.py", "sim/engine.py", "control/hybrid.py", "sensing/observer.py"} <= real
+    assert "sim/loop.py" not in real and "kernel_cache.py" not in real  # no kernel there
 
 
 def test_a_changed_kernel_source_drops_the_cached_kernels_and_only_those(tmp_path):

@@ -4,7 +4,7 @@
 ``void(const mjModel*, mjData*)``, installed with ``mujoco.set_mjcb_control``
 for the duration of a run only (:class:`CompiledEngine`). MuJoCo then calls
 native code at every physics step, without the GIL: the clock check, and at a
-control tick the same kernel as the Python engine, :func:`pantilt_mj.sim.loop._tick`
+control tick the same kernel as the Python engine, :func:`pantilt_mj.sim.tick._tick`
 (desired sample → encoder → observer → law → saturation → record row →
 divergence check), so both engines write the same record to the bit.
 
@@ -54,7 +54,6 @@ from __future__ import annotations
 import ctypes
 import math
 import threading
-from typing import TYPE_CHECKING
 
 import mujoco
 import numba
@@ -63,10 +62,7 @@ from numba import carray, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-from .loop import _REASONS, STATUS_FAULT, STATUS_OK, _tick, loop_callback_installed
-
-if TYPE_CHECKING:  # pragma: no cover
-    from .loop import ClosedLoop
+from .tick import REASONS, STATUS_FAULT, STATUS_OK, _tick, loop_callback_installed, register_run_callback
 
 __all__ = ["CompiledEngine", "MAGIC", "HEADER", "mjdata_offsets", "control", "kernel_offsets"]
 
@@ -265,6 +261,7 @@ def _checked_kernel(kernel: numba.core.ccallback.CFunc, offsets: tuple[int, ...]
 
 
 control = _checked_kernel(control, OFFSETS)
+register_run_callback(lambda cb: cb is control.ctypes)
 
 
 class _Installed:
@@ -310,7 +307,7 @@ class CompiledEngine:
     block before, the tick count and status come back after.
     """
 
-    def __init__(self, loop: "ClosedLoop") -> None:
+    def __init__(self, loop: "ClosedLoop") -> None:  # noqa: F821 - sim.loop imports this module, not the reverse
         m = loop.model
         if m.nuserdata < 2:
             raise RuntimeError("the compiled engine needs a model with nuserdata >= 2 (plant.load_model sets it)")
@@ -354,7 +351,7 @@ class CompiledEngine:
         loop.record.size = loop._k
         if b[STATUS] != STATUS_OK and not loop._reason:
             loop._stop = int(b[STOP])
-            loop._reason = _REASONS[int(b[STATUS])]
+            loop._reason = REASONS[int(b[STATUS])]
 
     def step(self, nstep: int) -> None:
         """``nstep`` physics steps with the compiled tick."""

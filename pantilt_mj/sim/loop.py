@@ -9,7 +9,7 @@ tick time, so extra ``mj_forward`` calls (a viewer, a reset) never advance the
 observer or the law, and integrators that call the callback several times per
 step would still tick once per control period.
 
-Two engines run the same tick kernel (:func:`_tick`): ``"compiled"`` (the
+Two engines run the same tick kernel (:func:`pantilt_mj.sim.tick._tick`): ``"compiled"`` (the
 default, :mod:`pantilt_mj.sim.engine`: a numba ``cfunc`` is the callback, no
 Python per physics step) and ``"python"`` (the reference: a Python callback
 calls the kernel). Both give the same record to the bit. Python runs between
@@ -24,168 +24,31 @@ acceleration is computed), i.e. one physics step old.
 
 from __future__ import annotations
 
-import math
 import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import mujoco
-import numba
 import numpy as np
 
+from ..control.base import KIND_USER
+from ..control.hybrid import HybridLaw
 from ..plant.dynamics import PlantParams
-from ..sensing.encoder import Encoder, encoder_read
-from ..control.base import KIND_USER, control_step
-from ..control.hybrid import G_TAUMAX, HybridLaw
-from ..sensing.observer import CascadedHGO, chgo_step
 from ..plant.model import JOINTS, drive_joint, encoder_qadr
-from .record import FIELDS, Record
+from ..sensing.encoder import Encoder
+from ..sensing.observer import CascadedHGO
+from .record import Record
+from .tick import REASONS, STATUS_FAULT, STATUS_OK, _actuate, _sense, _tick, _true_state, loop_callback_installed
+from .tick import register_run_callback
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..control.base import BaselineLaw, UserLaw
     from .engine import CompiledEngine
 
-__all__ = ["ClosedLoop", "RunResult", "Action", "installed_control", "ENGINES", "PythonEngine", "DIVERGENCE_Q",
-           "DIVERGENCE_TAU_FACTOR"]
+__all__ = ["ClosedLoop", "RunResult", "Action", "installed_control", "ENGINES", "PythonEngine"]
 
 ENGINES = ("compiled", "python")
-
-# Divergence bounds: a joint more than a full turn from zero has lost the
-# trajectory (eq 42 stays within ±1.9 rad), and a torque command 100× the
-# actuator limit is no longer a controller acting on the plant.
-DIVERGENCE_Q = 2.0 * math.pi
-DIVERGENCE_TAU_FACTOR = 100.0
-
-STATUS_OK, STATUS_NONFINITE, STATUS_Q_BOUND, STATUS_TAU_BOUND, STATUS_FAULT = 0, 1, 2, 3, 4
-_REASONS = {
-    STATUS_FAULT: "controller fault: an exception in the tick kernel (printed on stderr); that tick is void",
-    STATUS_NONFINITE: "non-finite state or command",
-    STATUS_Q_BOUND: f"|q| beyond {DIVERGENCE_Q:.3f} rad",
-    STATUS_TAU_BOUND: f"|tau command| beyond {DIVERGENCE_TAU_FACTOR:g} x the torque limit",
-}
-
-
-@numba.njit(cache=True)
-def _sense(k: int, qpos: np.ndarray, qadr: np.ndarray, eadr: np.ndarray, noise: np.ndarray,
-           enc_params: np.ndarray, enc_buf: np.ndarray, enc_head: np.ndarray, Ad: np.ndarray, Bd: np.ndarray,
-           obs_x: np.ndarray, work: np.ndarray, est: np.ndarray) -> None:
-    """The tick's first half: link angles q (work[0]), the encoder's angles (work[2]) → encoder y (work[1])
-    → CHGO estimates ``est`` (3, n)."""
-    q = work[0]
-    y = work[1]
-    qe = work[2]
-    for j in range(qadr.shape[0]):
-        q[j] = qpos[qadr[j]]
-        qe[j] = qpos[eadr[j]]
-    encoder_read(qe, enc_params, noise[k], enc_buf, enc_head, y)
-    chgo_step(Ad, Bd, obs_x, y, est)
-
-
-@numba.njit(cache=True)
-def _actuate(
-    k: int, dt: float, qpos: np.ndarray, qvel: np.ndarray, qacc: np.ndarray, ctrl: np.ndarray, qfrc: np.ndarray,
-    dadr: np.ndarray, uadr: np.ndarray, des: np.ndarray, dist: np.ndarray, gains: np.ndarray, phi: np.ndarray,
-    work: np.ndarray, est: np.ndarray, law_out: np.ndarray, row: np.ndarray, afb: bool, cogging: np.ndarray,
-) -> int:
-    """The tick's second half: the controller's outputs → checks, delay ring, ``ctrl``, disturbance and
-    cogging torques, one record row."""
-    n = dadr.shape[0]
-    q = work[0]
-    y = work[1]
-    status = 0
-    for j in range(n):
-        tau = law_out[2, j]
-        if not (math.isfinite(tau) and math.isfinite(law_out[4, j]) and math.isfinite(q[j])):
-            status = 1
-            tau = 0.0
-        elif abs(q[j]) > DIVERGENCE_Q:
-            status = 2
-        elif abs(law_out[4, j]) > DIVERGENCE_TAU_FACTOR * gains[G_TAUMAX, j]:
-            status = 3
-        ring = work.shape[0] - 3
-        work[3 + k % ring, j] = tau
-        ctrl[uadr[j]] = work[3 + (k + 1) % ring, j]  # the command of tick k - d
-        if cogging[0, j] != 0.0:
-            qfrc[int(cogging[3, j])] = 0.0  # the rotor's own entry (the link's when rigid: set next)
-    for j in range(n):
-        qfrc[dadr[j]] = dist[k, j]
-    for j in range(n):
-        if cogging[0, j] != 0.0:
-            qfrc[int(cogging[3, j])] += cogging[0, j] * math.sin(cogging[1, j] * qpos[int(cogging[2, j])])
-    # one record row, in record.FIELDS order
-    row[0] = k * dt
-    for j in range(n):
-        row[1 + 0 * n + j] = q[j]
-        row[1 + 1 * n + j] = qvel[dadr[j]]
-        row[1 + 2 * n + j] = qacc[dadr[j]]
-        row[1 + 3 * n + j] = y[j]
-        row[1 + 4 * n + j] = est[0, j]
-        row[1 + 5 * n + j] = est[1, j]
-        row[1 + 6 * n + j] = est[2, j]
-        row[1 + 7 * n + j] = des[0, j]
-        row[1 + 8 * n + j] = des[1, j]
-        row[1 + 9 * n + j] = des[2, j]
-        row[1 + 10 * n + j] = law_out[0, j]
-        row[1 + 11 * n + j] = law_out[1, j]
-        row[1 + 12 * n + j] = ctrl[uadr[j]]
-        row[1 + 13 * n + j] = law_out[3, j]
-        row[1 + 14 * n + j] = phi[j] if afb else np.nan
-        row[1 + 15 * n + j] = phi[n + j]
-        row[1 + 16 * n + j] = dist[k, j]
-    return status
-
-
-@numba.njit(cache=True)
-def _true_state(qpos: np.ndarray, qvel: np.ndarray, qacc: np.ndarray, qadr: np.ndarray, dadr: np.ndarray,
-                est: np.ndarray) -> None:
-    """Test-only feedback: the true q, q̇ and (one physics step old) q̈ in place of the estimates."""
-    for j in range(qadr.shape[0]):
-        est[0, j] = qpos[qadr[j]]
-        est[1, j] = qvel[dadr[j]]
-        est[2, j] = qacc[dadr[j]]
-
-
-@numba.njit(cache=True)
-def _tick(
-    k: int, dt: float,
-    qpos: np.ndarray, qvel: np.ndarray, qacc: np.ndarray, ctrl: np.ndarray, qfrc: np.ndarray,
-    qadr: np.ndarray, dadr: np.ndarray, uadr: np.ndarray,
-    desired: np.ndarray, noise: np.ndarray, dist: np.ndarray,
-    enc_params: np.ndarray, enc_buf: np.ndarray, enc_head: np.ndarray,
-    Ad: np.ndarray, Bd: np.ndarray, obs_x: np.ndarray,
-    gains: np.ndarray, scal: np.ndarray, int_e: np.ndarray, mem: np.ndarray, phi: np.ndarray,
-    work: np.ndarray, est: np.ndarray, law_out: np.ndarray, row: np.ndarray, afb: bool,
-    eadr: np.ndarray, cogging: np.ndarray, kind: int, true_state: bool,
-) -> int:
-    """One control tick; returns a status code (0 ok).
-
-    ``work`` is (4 + d, n): q, y, the encoder's angle, then a ring of the last d + 1 torque commands (d: the
-    computation delay in ticks); the command of tick k is applied at tick k + d, zero before (d = 0: at
-    once). ``afb``: Φ̂ has a J column (LawConfig.has_J), so Ĵ is recorded.
-
-    ``qadr`` are the link angles (recorded, tracked), ``eadr`` (n,) the angles
-    the encoder reads (the same on a rigid plant; the rotor's on a compliant
-    one with a motor-side encoder). ``cogging`` (4, n): amplitude A [N·m],
-    periods N, the drive joint's qpos and dof address (integers as floats):
-    A sin(N q_drive) is added to ``qfrc_applied`` and held over the tick.
-
-    ``kind``: the built-in controller (:func:`pantilt_mj.control.base.control_step`). ``true_state`` (tests
-    only): the controller is fed the true state instead of the observer's estimates (the observer still
-    runs; the q_hat columns then hold what was fed).
-    """
-    _sense(k, qpos, qadr, eadr, noise, enc_params, enc_buf, enc_head, Ad, Bd, obs_x, work, est)
-    des = desired[k]
-    if true_state:
-        _true_state(qpos, qvel, qacc, qadr, dadr, est)
-    control_step(kind, k, est, des, gains, scal, int_e, mem, phi, law_out)
-    return _actuate(k, dt, qpos, qvel, qacc, ctrl, qfrc, dadr, uadr, des, dist, gains, phi, work, est, law_out,
-                    row, afb, cogging)
-
-
-assert list(FIELDS)[:17] == ["q", "qd", "qdd", "y", "q_hat", "qd_hat", "qdd_hat", "q_des", "qd_des",
-                             "qdd_des", "e", "r_h", "tau", "theta_hat", "J_hat", "Fs_hat", "tau_dist"]
-
 
 @dataclass(frozen=True)
 class Action:
@@ -335,7 +198,7 @@ class ClosedLoop:
                                *arrays, rec[k], self.law.config.has_J, eadr, cog, kind, self.true_state)
         except Exception as exc:  # noqa: BLE001 - as the compiled engine: the run ends, the process goes on
             print(f"pantilt_mj: tick {k}: {type(exc).__name__}: {exc}", file=sys.stderr)
-            self._stop, self._reason = k, _REASONS[STATUS_FAULT]
+            self._stop, self._reason = k, REASONS[STATUS_FAULT]
             d.ctrl[:] = 0.0
             return
         self._k = k + 1
@@ -343,7 +206,7 @@ class ClosedLoop:
         self._t_next = self._k * self.control_dt - 0.5 * m.opt.timestep
         if status != STATUS_OK:
             self._stop = self._k
-            self._reason = _REASONS[status]
+            self._reason = REASONS[status]
             d.ctrl[:] = 0.0
 
     def _user_tick(self, k: int, d: mujoco.MjData, arrays: list[np.ndarray], row: np.ndarray, eadr: np.ndarray,
@@ -447,11 +310,7 @@ class ClosedLoop:
         return float(self.record.t[-1]) if self.record.size else 0.0
 
 
-def loop_callback_installed() -> bool:
-    """Whether ``mjcb_control`` is now a closed loop's (either engine): a run is in progress in this process."""
-    cb = mujoco.get_mjcb_control()
-    eng = sys.modules.get(f"{__package__}.engine")
-    return isinstance(getattr(cb, "__self__", None), ClosedLoop) or (eng is not None and cb is eng.control.ctypes)
+register_run_callback(lambda cb: isinstance(getattr(cb, "__self__", None), ClosedLoop))
 
 
 class PythonEngine(installed_control):
