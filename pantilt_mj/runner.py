@@ -16,14 +16,15 @@ import numpy as np
 
 from . import __version__
 from .plant.dynamics import alpha_bounds
+from .sensing.accel import AccelSensor, AccelSensorConfig
 from .sensing.encoder import Encoder, EncoderConfig
 from .errors import UserError
-from .sim.events import compile_events, event_records, needs_noise
+from .sim.events import compile_events, event_records, is_disturbance, needs_noise, without_disturbances
 from .control.base import KIND_USER, KINDS, BaselineLaw, ControllerContext, UserLaw, baseline_gains, load_user_controller
 from .plant.dynamics import inertia
 from .control.hybrid import G_ALPHA, G_TAUMAX, HybridLaw, LawConfig, gain_check
 from .sim.loop import ClosedLoop, RunResult
-from .sim.metrics import compute_metrics, window_metrics
+from .sim.metrics import compute_metrics, disturbance_metrics, window_metrics
 from .sensing.observer import CascadedHGO, ObserverConfig
 from .plant.model import cogging_params, load_model, read_params, torque_limits
 from .sim.record import Record
@@ -31,6 +32,7 @@ from .scenario.schema import Scenario, wrap
 from .trajectory import PaperTrajectory
 
 __all__ = ["VariantRun", "RunInterrupted", "build_loop", "run_variant", "finish_variant", "compare_summary",
+           "undisturbed",
            "attribution", "evaluate_checks", "PAPER_TABLES", "ATTRIBUTION_CRITERIA"]
 
 # Tables 1-2 of the paper: (with AFB, without AFB) per axis and criterion.
@@ -82,6 +84,7 @@ def build_loop(sc: Scenario, variant: str, seed: int | None = None, duration: fl
         law = _controller(sc, cc, bool(v.afb), model, true, traj, dt, obs_cfg)
         seed = sc.simulation.seed if seed is None else seed
         enc = Encoder(EncoderConfig(**enc_kw), n=2, seed=seed)
+        acc = AccelSensor(AccelSensorConfig(**sc.sensing.config_kwargs()), n=2, dt=dt, seed=seed)
         obs = CascadedHGO(obs_cfg, n=2, dt=dt)
         actions, dist = compile_events(sc.events, model, law, enc, ticks, dt, seed, traj.period)
         loop = ClosedLoop(model=model, encoder=enc, observer=obs, law=law, desired=desired,
@@ -90,7 +93,7 @@ def build_loop(sc: Scenario, variant: str, seed: int | None = None, duration: fl
                           reference_period=traj.period, encoder_side=sc.encoder.side,
                           cogging=cogging_params(sc.plant.overrides()),
                           engine="python" if getattr(law, "kind", 0) == KIND_USER else sc.simulation.engine,
-                          compute_delay_ticks=sc.simulation.compute_delay_ticks)
+                          compute_delay_ticks=sc.simulation.compute_delay_ticks, accel=acc)
     except UserError as exc:
         raise wrap(sc.path, exc) from None
     return loop
@@ -156,9 +159,36 @@ def _hybrid(cfg: LawConfig, cc: object, true: object, traj: PaperTrajectory, dt:
     return HybridLaw(cfg, n=2, dt=dt, period=period, alpha=alpha, tau_max=tau_max)
 
 
+def undisturbed(sc: Scenario) -> Scenario | None:
+    """The scenario without its torque-disturbance events (the disturbance metrics' twin); None without any."""
+    if not any(is_disturbance(e) for e in sc.events):
+        return None
+    return sc.model_copy(update={"events": without_disturbances(sc.events)})
+
+
 def run_variant(sc: Scenario, variant: str, seed: int | None = None, duration: float | None = None,
-                on_chunk: Callable[[Record, int, int], None] | None = None) -> VariantRun:
-    """Build and run one variant; KeyboardInterrupt propagates (``loop.result`` holds the partial run)."""
+                on_chunk: Callable[[Record, int, int], None] | None = None, paired: bool = True) -> VariantRun:
+    """Build and run one variant; KeyboardInterrupt propagates (``loop.result`` holds the partial run).
+
+    With torque-disturbance events (and ``paired``), the undisturbed twin (:func:`undisturbed`, same seed,
+    variant and duration) is run after it and each axis' metrics gain the ``disturbance`` block
+    (:func:`pantilt_mj.sim.metrics.disturbance_metrics`). Ctrl-C during the twin gives the finished run
+    without the block.
+    """
+    vr = _run_once(sc, variant, seed, duration, on_chunk)
+    twin = undisturbed(sc) if paired else None
+    if twin is not None:
+        try:
+            base = _run_once(twin, variant, seed, duration, None)
+        except KeyboardInterrupt:
+            raise RunInterrupted(vr) from None
+        for ax, block in disturbance_metrics(vr.record, base.record).items():
+            vr.metrics["axes"][ax]["disturbance"] = block
+    return vr
+
+
+def _run_once(sc: Scenario, variant: str, seed: int | None, duration: float | None,
+              on_chunk: Callable[[Record, int, int], None] | None) -> VariantRun:
     loop = build_loop(sc, variant, seed, duration, on_chunk)
     seed = sc.simulation.seed if seed is None else seed
     q0 = None if sc.plant.q0 is None else np.asarray(sc.plant.q0)
@@ -252,6 +282,9 @@ def compare_summary(sc: Scenario, runs: dict[str, VariantRun], base: str | None 
                 wa = r.metrics["from_first_event"]["axes"][ax]
                 wb = runs[base].metrics["from_first_event"]["axes"][ax]
                 per_axis[ax]["from_first_event"] = {c: _ratio(wa[c], wb[c]) for c in PAPER_TABLES[ax]}
+                if "disturbance" in ra and "disturbance" in rb:
+                    per_axis[ax]["disturbance"] = {c: _ratio(ra["disturbance"][c], rb["disturbance"][c])
+                                                   for c in PAPER_TABLES[ax]}
             out["ratios"][name] = per_axis
     if sc.attribution is not None:
         out["attribution"] = attribution(sc, out)

@@ -35,7 +35,7 @@ from __future__ import annotations
 
 import io
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 from pathlib import Path
 
@@ -46,7 +46,7 @@ from ..sensing.observer import zoh_discretise
 from ..output.files import atomic_write_bytes
 
 __all__ = ["AxisLoop", "StateSpace", "closed_loop", "poles", "spectral_radius", "critical_J", "frequency_response",
-           "learning_gain", "sensitivity", "least_damped", "analyse_axis", "axis_loops", "z_norm_rms", "analyse",
+           "learning_gain", "disturbance_response", "period_growth", "critical_J_memory", "sensitivity", "least_damped", "analyse_axis", "axis_loops", "z_norm_rms", "analyse",
            "report", "to_json", "format_report", "write_png"]
 
 
@@ -63,7 +63,13 @@ class AxisLoop:
     ticks; delay: computation ticks; memory_taps: the weights of the memory's
     read over consecutive ages from the youngest it reaches (hybrid.py: the
     linear interpolation (1 − f, f) of a non-integer T/Δt = N + f, or a
-    Q-filter's taps), summing to 1; memory_leak: λ, the read scaled by 1 − λ.
+    Q-filter's taps), summing to 1; memory_leak: λ, the read scaled by 1 − λ;
+    memory_delay: the youngest age the read reaches, ticks (N for the
+    interpolation; 0: the controller has no learning memory). acc_source:
+    where q̂̈ comes from, "observer" (the CHGO's) or "sensor" (MuJoCo's joint
+    acceleration, :mod:`pantilt_mj.sensing.accel`): then q̈ of the tick before
+    (the torque held over it, less Fv q̇) through acc_latency − 1 more ticks
+    of delay and a first-order lag of acc_bandwidth_hz (inf: none).
     """
 
     name: str
@@ -85,6 +91,10 @@ class AxisLoop:
     delay: int = 0
     memory_taps: tuple[float, ...] = (1.0,)
     memory_leak: float = 0.0
+    memory_delay: int = 0
+    acc_source: str = "observer"
+    acc_latency: int = 1
+    acc_bandwidth_hz: float = math.inf
 
     @cached_property
     def plant(self) -> tuple[np.ndarray, np.ndarray]:
@@ -102,23 +112,32 @@ class StateSpace:
     D: np.ndarray
 
 
-OUTPUTS = ("r_h", "edd", "tau")
+OUTPUTS = ("r_h", "edd", "tau", "q")
 
 
-def closed_loop(ax: AxisLoop, J_hat: float) -> StateSpace:
-    """The sampled closed loop of one axis at a frozen Ĵ (kg·m²), input u = the memory's output (N·m).
+def closed_loop(ax: AxisLoop, J_hat: float, input: str = "u") -> StateSpace:
+    """The sampled closed loop of one axis at a frozen Ĵ (kg·m²); outputs ``OUTPUTS`` (and q, rad).
 
+    ``input``: "u", the memory's output (N·m, added to the law's τ before the computation delay), or "d",
+    an external torque on the plant (N·m, held over the tick like the record's ``tau_dist``).
     State: [q, q̇, the encoder's L delayed readings, the CHGO's 4 states (none for
-    the true state), ∫e, the d delayed torques]. Each signal below is a row of
-    coefficients over [state, u], built in the order ``hybrid.law_step`` computes it.
+    the true state), ∫e (where Γ2 ≠ 0), the d delayed torques, and for an acceleration sensor the torque on the plant
+    over the last tick, its ring of older readings and its lag's state]. Each signal below is a row of
+    coefficients over [state, input], built in the order ``hybrid.law_step`` computes it.
     """
     L, d = int(ax.latency), int(ax.delay)
     no = 0 if ax.Ad is None else 4
-    if ax.Ad is None and (J_hat != 0.0 or ax.K2 != 0.0):
+    sensor = ax.acc_source == "sensor"
+    lag = sensor and math.isfinite(ax.acc_bandwidth_hz)
+    ring = max(int(ax.acc_latency) - 1, 0) if sensor else 0
+    if ax.Ad is None and not sensor and (J_hat != 0.0 or ax.K2 != 0.0):
         raise ValueError("the true-state model has no acceleration estimate: J_hat and K2 must be 0")
-    iq, iv, ib, io, ii, ic = 0, 1, 2, 2 + L, 2 + L + no, 3 + L + no
-    n = ic + d
+    ni = int(ax.Gamma2 != 0.0)  # ∫e is a state only where it is fed back (not for PD)
+    iq, iv, ib, io, ii, ic = 0, 1, 2, 2 + L, 2 + L + no, 2 + L + no + ni
+    ip = ic + d  # sensor: the torque on the plant over the last tick, then the ring, then the lag
+    n = ip + (1 + ring + int(lag) if sensor else 0)
     unit = np.eye(n + 1)
+    u_in, d_in = (unit[n], 0.0 * unit[n]) if input == "u" else (0.0 * unit[n], unit[n])
     q, v = unit[iq], unit[iv]
     y = q if L == 0 else unit[ib + L - 1]  # encoder: the reading of L ticks ago
     if ax.Ad is None:
@@ -128,13 +147,21 @@ def closed_loop(ax: AxisLoop, J_hat: float) -> StateSpace:
         # chgo_step: x' = Ad x + Bd y, and the estimates are x' (position, velocity, acceleration)
         obs_next = ax.Ad @ unit[io:io + 4] + np.outer(ax.Bd, y)
         q_hat, v_hat, a_hat = obs_next[0], obs_next[2], obs_next[3]
+    if sensor:  # MuJoCo's q̈ of the tick before (M q̈ = τ − Fv q̇), ring-delayed, then the first-order lag
+        raw = (unit[ip] - ax.Fv * v) / ax.M
+        late = raw if ring == 0 else unit[ip + ring]
+        if lag:
+            alpha = 1.0 - math.exp(-2.0 * math.pi * ax.acc_bandwidth_hz * ax.dt)
+            a_hat = unit[n - 1] + alpha * (late - unit[n - 1])
+        else:
+            a_hat = late
     e, ed, edd = -q_hat, -v_hat, -a_hat  # eq (12), reference 0
-    int_next = unit[ii] + ax.dt * e
+    int_next = (unit[ii] if ni else 0.0 * unit[n]) + ax.dt * e
     r = ed + ax.Gamma1 * e + ax.Gamma2 * int_next  # eq (14)
-    tau = (ax.Lambda + ax.robust_gain + ax.K1) * r + ax.K2 * edd + unit[n]  # eq (21), (22): ϑ̂ = u + K1 r + K2 ë
+    tau = (ax.Lambda + ax.robust_gain + ax.K1) * r + ax.K2 * edd + u_in  # eq (21), (22): ϑ̂ = u + K1 r + K2 ë
     if ax.acc_feedback:
         tau = tau + J_hat * a_hat  # eq (23): W Φ̂ with W from q̂̈
-    applied = tau if d == 0 else unit[ic + d - 1]
+    applied = (tau if d == 0 else unit[ic + d - 1]) + d_in
     Phi, Gam = ax.plant
     rows = np.zeros((n, n + 1))
     rows[iq] = Phi[0, 0] * q + Phi[0, 1] * v + Gam[0] * applied
@@ -143,11 +170,19 @@ def closed_loop(ax: AxisLoop, J_hat: float) -> StateSpace:
         rows[ib] = q
         rows[ib + 1:ib + L] = unit[ib:ib + L - 1]
     rows[io:io + no] = obs_next
-    rows[ii] = int_next
+    if ni:
+        rows[ii] = int_next
     if d:
         rows[ic] = tau
         rows[ic + 1:ic + d] = unit[ic:ic + d - 1]
-    out = np.stack([r, edd, tau])
+    if sensor:
+        rows[ip] = applied
+        if ring:
+            rows[ip + 1] = raw
+            rows[ip + 2:ip + 1 + ring] = unit[ip + 1:ip + ring]
+        if lag:
+            rows[n - 1] = a_hat
+    out = np.stack([r, edd, tau, q])
     return StateSpace(A=rows[:, :n], B=rows[:, n], C=out[:, :n], D=out[:, n])
 
 
@@ -208,6 +243,84 @@ def learning_gain(ax: AxisLoop, J_hat: float, freqs: np.ndarray) -> np.ndarray:
     return (1.0 - ax.memory_leak) * np.abs(Q * (1.0 + ax.K1 * G[0] + ax.K2 * G[1]))
 
 
+def _memory(ax: AxisLoop, freqs: np.ndarray) -> np.ndarray:
+    """The memory read's transfer (1 − λ) z^(−memory_delay) Q(z) at z = e^{jωΔt} (0 without a memory)."""
+    if ax.memory_delay <= 0:
+        return np.zeros(len(freqs), dtype=complex)
+    zinv = np.exp(-2j * np.pi * np.asarray(freqs, dtype=float) * ax.dt)
+    Q = np.polyval(np.asarray(ax.memory_taps, dtype=float)[::-1], zinv)
+    return (1.0 - ax.memory_leak) * zinv ** ax.memory_delay * Q
+
+
+def disturbance_response(ax: AxisLoop, J_hat: float, freqs: np.ndarray) -> np.ndarray:
+    """e/d at z = e^{jωΔt}, rad per N·m (complex, shape (len(freqs),)): a torque d on the plant to the error.
+
+    With the learning memory replaying (memory_delay > 0; eq 22), u = M(z) ϑ̂ and ϑ̂ = u + K1 r_h + K2 ë,
+    so u = M H_d d / (1 − M (1 + H_u)) with H_x = K1 G_x,r + K2 G_x,ë the learning increment's transfer
+    from x; then e = −q = −(G_u,q u + G_d,q d). The steady state of a sine; Ĵ frozen.
+    """
+    Gu = frequency_response(closed_loop(ax, J_hat, "u"), freqs, ax.dt)
+    Gd = frequency_response(closed_loop(ax, J_hat, "d"), freqs, ax.dt)
+    M = _memory(ax, freqs)
+    Hu, Hd = ax.K1 * Gu[0] + ax.K2 * Gu[1], ax.K1 * Gd[0] + ax.K2 * Gd[1]
+    u = M * Hd / (1.0 - M * (1.0 + Hu))
+    return -(Gu[3] * u + Gd[3])
+
+
+def period_growth(ax: AxisLoop, J_hat: float, iterations: int = 8, candidates: int = 40) -> dict[str, float] | None:
+    """The per-period amplification of the least-damped mode with the learning memory closed.
+
+    The memory closes the loop 1 = M(z) (1 + H_u(z)) (:func:`disturbance_response`), i.e.
+    z^N = g(z), g = (1 − λ) Q (1 + H_u), N = memory_delay: a root near the unit circle per frequency
+    line m/(N Δt). Each is found by the fixed point z ← exp((ln g(z) + 2πi m)/N) (g varies slowly over
+    1/(N Δt), so it contracts), from the ``candidates`` lines of largest |g|; the mode's growth per period
+    is |z|^N = |g(z)|. Returns its
+    ``per_period`` growth and ``freq_hz`` for the largest; None without a memory. A loop unstable
+    without the memory grows by ρ^N per period (``per_period``, freq_hz of that pole).
+    """
+    N = int(ax.memory_delay)
+    if N <= 0:
+        return None
+    p = poles(ax, J_hat)
+    if np.abs(p).max() >= 1.0:
+        i = int(np.argmax(np.abs(p)))
+        return {"per_period": float(np.abs(p[i]) ** N), "freq_hz": float(abs(np.angle(p[i])) / (2 * np.pi * ax.dt))}
+    ss = closed_loop(ax, J_hat, "u")
+    taps = np.asarray(ax.memory_taps, dtype=float)[::-1]
+
+    def g(z: np.ndarray) -> np.ndarray:
+        X = np.linalg.solve(z[:, None, None] * np.eye(ss.A.shape[0]) - ss.A,
+                            np.broadcast_to(ss.B, (len(z), ss.A.shape[0]))[..., None])[..., 0]
+        G = ss.C @ X.T + ss.D[:, None]
+        return (1.0 - ax.memory_leak) * np.polyval(taps, 1.0 / z) * (1.0 + ax.K1 * G[0] + ax.K2 * G[1])
+
+    m = np.arange(0, N // 2 + 1)
+    m = m[np.argsort(-np.abs(g(np.exp(2j * np.pi * m / N))))[:candidates]]  # the lines the memory amplifies most
+    z = np.exp(2j * np.pi * m / N)
+    for _ in range(iterations):
+        z = np.exp((np.log(g(z)) + 2j * np.pi * m) / N)
+    i = int(np.argmax(np.abs(z)))
+    return {"per_period": float(np.abs(z[i]) ** N), "freq_hz": float(abs(np.angle(z[i])) / (2 * np.pi * ax.dt))}
+
+
+def critical_J_memory(ax: AxisLoop, upto: float = 2.0, samples: int = 41) -> float | None:
+    """The smallest Ĵ ≥ 0 (kg·m²) at which the memory-closed loop grows per period (:func:`period_growth` ≥ 1).
+
+    0.0 when it grows already at Ĵ = 0; None when it decays over the range ``upto`` × M, when Ĵ does not
+    enter the loop, or without a memory.
+    """
+    if not ax.acc_feedback or ax.memory_delay <= 0:
+        return None
+    grow = lambda J: period_growth(ax, J)["per_period"] - 1.0  # noqa: E731
+    grid = np.linspace(0.0, upto * ax.M, samples)
+    if grow(grid[0]) >= 0.0:
+        return 0.0
+    for a, b in zip(grid[:-1], grid[1:]):
+        if grow(b) >= 0.0:
+            return float(scipy.optimize.brentq(grow, a, b, xtol=1e-6))
+    return None
+
+
 def sensitivity(ax: AxisLoop, J_hat: float, freqs: np.ndarray) -> np.ndarray:
     """|S(z)|, the input sensitivity: from a torque added at the plant input (u) to the torque τ."""
     return np.abs(frequency_response(closed_loop(ax, J_hat), freqs, ax.dt)[2])
@@ -247,8 +360,11 @@ def analyse_axis(ax: AxisLoop, J_hat: float, locus_points: int = 101) -> dict[st
     p = poles(ax, J_hat)
     stable = bool(np.abs(p).max() < 1.0)
     # an unstable loop has no steady-state frequency response: the gains are then not reported
-    lg_peak, lg_hz = _peak(f, lg) if stable else (None, None)
+    memory = ax.memory_delay > 0  # a kind without a learning memory has no learning gain
+    lg_peak, lg_hz = _peak(f, lg) if stable and memory else (None, None)
     s_peak, s_hz = _peak(f, sens) if stable else (None, None)
+    Jcm = critical_J_memory(ax)
+    by_source = {src: critical_J(replace(ax, acc_source=src)) for src in ("observer", "sensor")}
     curves = [(f"evaluated Ĵ = {J_hat:.3g} kg·m²", lg)]
     if Jc:
         curves += [(f"Ĵ = {x:g} × critical", learning_gain(ax, x * Jc, f)) for x in (0.5, 0.9)]
@@ -264,6 +380,14 @@ def analyse_axis(ax: AxisLoop, J_hat: float, locus_points: int = 101) -> dict[st
         "robust_gain": ax.robust_gain,
         "J_crit_kgm2": Jc,
         "J_crit_fraction": None if Jc is None else Jc / ax.M,
+        "acc_source": ax.acc_source,
+        # the critical Ĵ (memory left out) with q̂̈ from each source: the CHGO, or the acceleration sensor
+        "J_crit_by_source": {src: {"kgm2": J, "fraction": None if J is None else J / ax.M}
+                             for src, J in by_source.items()},
+        # the memory closed: the least-damped mode's growth per period at Ĵ, and the Ĵ where it reaches 1
+        "period_growth": period_growth(ax, J_hat),
+        "J_crit_memory_kgm2": Jcm,
+        "J_crit_memory_fraction": None if Jcm is None else Jcm / ax.M,
         "J_hat_kgm2": J_hat,
         "J_hat_fraction": J_hat / ax.M,
         "spectral_radius": float(np.abs(p).max()),
@@ -272,7 +396,7 @@ def analyse_axis(ax: AxisLoop, J_hat: float, locus_points: int = 101) -> dict[st
         "poles": [[float(z.real), float(z.imag)] for z in sorted(p, key=lambda z: (-abs(z), z.imag))],
         "learning_gain_peak": lg_peak,
         "learning_gain_peak_hz": lg_hz,
-        "learning_gain_dc": float(learning_gain(ax, J_hat, np.array([0.0]))[0]) if stable else None,
+        "learning_gain_dc": float(learning_gain(ax, J_hat, np.array([0.0]))[0]) if stable and memory else None,
         "sensitivity_peak": s_peak,
         "sensitivity_peak_hz": s_hz,
         "_plot": {"dt": ax.dt, "freqs": f, "learning_gain": curves, "locus": locus, "rho": rho,
@@ -290,7 +414,7 @@ def axis_loops(sc, variant: str, z_norm: float, delay_ticks: int | None = None) 
     ``simulation.compute_delay_ticks`` where that key exists, else 0.
     """
     from ..plant.dynamics import inertia
-    from ..control.hybrid import G_GAMMA1, G_GAMMA2, G_K1, G_K2, G_LAMBDA, S_AFB, S_DELTA0, S_DELTA1, S_DESIRED, S_KAPPA
+    from ..control.hybrid import S_DELTA0, S_DELTA1, S_KAPPA, HybridLaw
     from ..plant.model import JOINTS
     from ..runner import build_loop
     from ..trajectory import PaperTrajectory
@@ -300,40 +424,66 @@ def axis_loops(sc, variant: str, z_norm: float, delay_ticks: int | None = None) 
     if delay_ticks is None:
         delay_ticks = int(getattr(sc.simulation, "compute_delay_ticks", 0) or 0)
     law, obs, p = loop.law, loop.observer, loop.true_params
-    g, s = law.gains, law.scal
+    s = law.scal if isinstance(law, HybridLaw) else None
     T = loop.reference_period
     t = 4 * T + np.linspace(0.0, T, 4096, endpoint=False)  # one steady period, as dynamics.alpha_bounds
     q_mean = PaperTrajectory(start=sc.trajectory.start).sample(t).q.mean(axis=0)  # as runner builds it
     D = inertia(p, q_mean, with_motor=False)
-    robust = s[S_KAPPA] * (s[S_DELTA0] + s[S_DELTA1] * z_norm) ** 2  # eq (21) at ‖Z‖0
-    taps, leak = _memory_read(s)
-    afb = s[S_AFB] != 0.0
+    robust = 0.0 if s is None else s[S_KAPPA] * (s[S_DELTA0] + s[S_DELTA1] * z_norm) ** 2  # eq (21) at ‖Z‖0
+    acc = loop.accel.config
     out = []
     for j, name in enumerate(JOINTS):
-        out.append(AxisLoop(
-            name=name, M=float(p.J[j] + D[j, j]), J_motor=float(p.J[j]), D_jj=float(D[j, j]), Fv=float(p.Fv[j]),
-            dt=loop.control_dt, Ad=obs.Ad[j].copy(), Bd=obs.Bd[j].copy(),
-            Gamma1=float(g[G_GAMMA1, j]), Gamma2=float(g[G_GAMMA2, j]), Lambda=float(g[G_LAMBDA, j]),
-            K1=float(g[G_K1, j]), K2=float(g[G_K2, j]) if afb else 0.0, robust_gain=float(robust),
-            acc_feedback=bool(afb and s[S_DESIRED] == 0.0),
-            latency=int(loop.encoder.config.latency_samples), delay=delay_ticks, memory_taps=taps, memory_leak=leak))
+        common = dict(name=name, M=float(p.J[j] + D[j, j]), J_motor=float(p.J[j]), D_jj=float(D[j, j]),
+                      Fv=float(p.Fv[j]), dt=loop.control_dt, Ad=obs.Ad[j].copy(), Bd=obs.Bd[j].copy(),
+                      latency=int(loop.encoder.config.latency_samples), delay=delay_ticks,
+                      acc_source=acc.source, acc_latency=acc.latency_ticks, acc_bandwidth_hz=acc.bandwidth_hz)
+        out.append(AxisLoop(**common, **_law_terms(law, j, float(robust))))
     return out
 
 
-def _memory_read(scal: np.ndarray) -> tuple[tuple[float, ...], float]:
-    """The memory read's taps and leak from the law's scalars (:class:`AxisLoop`).
+#: controller kinds :func:`axis_loops` models (the hybrid law, its repetitive reading, and the PD family)
+LINEAR_KINDS = ("hybrid", "repetitive", "pd", "pid", "afb_classic")
 
-    hybrid.py as of this module: linear interpolation only. A law with a
-    Q-filter and leakage (``S_Q_TAPS``, ``S_LEAK`` in hybrid) stores its taps
-    after the scalars; they are read when that layout is present.
+
+def _law_terms(law, j: int, robust: float) -> dict[str, object]:  # noqa: ANN001 - HybridLaw | BaselineLaw
+    """The AxisLoop fields of joint j's law: the hybrid law's, or a PD-family baseline's as the same loop.
+
+    PD τ = Kp e + Kd ė is Λ r_h with Λ = Kd, Γ1 = Kp/Kd (Γ2 = Ki/Kd for PID, the integral's anti-wind-up
+    taken as linear); classic AFB adds Ka (q̈_d − q̂̈) = Ka ë, the K2 term; gravity compensation is left out
+    with gravity; no memory, no robust term.
+    """
+    from ..control import baselines as b
+    from ..control.hybrid import (G_GAMMA1, G_GAMMA2, G_K1, G_K2, G_LAMBDA, S_AFB, S_DESIRED, HybridLaw)
+
+    g = law.gains
+    if isinstance(law, HybridLaw):
+        s = law.scal
+        taps, leak, delay = _memory_read(s)
+        afb = s[S_AFB] != 0.0
+        return dict(Gamma1=float(g[G_GAMMA1, j]), Gamma2=float(g[G_GAMMA2, j]), Lambda=float(g[G_LAMBDA, j]),
+                    K1=float(g[G_K1, j]), K2=float(g[G_K2, j]) if afb else 0.0, robust_gain=robust,
+                    acc_feedback=bool(afb and s[S_DESIRED] == 0.0), memory_taps=taps, memory_leak=leak,
+                    memory_delay=delay)
+    kp, kd = float(g[b.B_KP, j]), float(g[b.B_KD, j])
+    ki = float(g[b.B_KI, j]) if law.kind == b.KIND_PID else 0.0
+    ka = float(g[b.B_KA, j]) if law.kind == b.KIND_AFB else 0.0
+    return dict(Gamma1=kp / kd, Gamma2=ki / kd, Lambda=kd, K1=0.0, K2=ka, robust_gain=0.0, acc_feedback=False)
+
+
+def _memory_read(scal: np.ndarray) -> tuple[tuple[float, ...], float, int]:
+    """The memory read's taps, leak and youngest age (ticks) from the law's scalars (:class:`AxisLoop`).
+
+    The linear interpolation of a fractional period (ages N, N + 1), or a Q-filter's taps (stored after
+    the scalars, from age ``S_Q_FIRST``), hybrid.py's ``_memory_read``.
     """
     from ..control import hybrid
 
-    leak = float(scal[hybrid.S_LEAK]) if hasattr(hybrid, "S_LEAK") else 0.0
-    if hasattr(hybrid, "S_Q_TAPS") and scal[hybrid.S_Q_TAPS] > 0:
-        return tuple(float(x) for x in scal[hybrid.S_LEN:hybrid.S_LEN + int(scal[hybrid.S_Q_TAPS])]), leak
+    leak = float(scal[hybrid.S_LEAK])
+    if scal[hybrid.S_Q_TAPS] > 0:
+        return (tuple(float(x) for x in scal[hybrid.S_LEN:hybrid.S_LEN + int(scal[hybrid.S_Q_TAPS])]), leak,
+                int(scal[hybrid.S_Q_FIRST]))
     f = float(scal[hybrid.S_DELAY_FRAC])
-    return (1.0 - f, f), leak
+    return (1.0 - f, f), leak, int(scal[hybrid.S_DELAY_INT])
 
 
 def z_norm_rms(record, afb: bool, acc_in_delta: bool = True) -> float:  # noqa: ANN001
@@ -367,9 +517,9 @@ def report(sc, variant: str, z_norm: float | str = 0.0, J_hat: list[float] | str
         raise UserError(f"--delay-ticks: must be a non-negative integer, got {delay_ticks}")
     if duration is not None and not (math.isfinite(duration) and duration > 0):
         raise UserError(f"--duration: must be positive, got {duration}")
-    if sc.controller_for(variant).kind != "hybrid":
-        raise UserError(f"--variant: the linear analysis is of the hybrid law; {variant!r} runs controller kind "
-                        f"{sc.controller_for(variant).kind!r}")
+    if sc.controller_for(variant).kind not in LINEAR_KINDS:
+        raise UserError(f"--variant: the linear analysis models controller kinds {', '.join(LINEAR_KINDS)}; "
+                        f"{variant!r} runs {sc.controller_for(variant).kind!r}")
     if J_hat == "run" and not sc.variants[variant].afb:
         raise UserError(f"--j-hat run: variant {variant!r} has no J^ (afb = false)")
     run: dict[str, object] | None = None
@@ -436,6 +586,9 @@ def format_report(rep: dict[str, object]) -> str:
               "unstable already at J^ = 0" if a["J_crit_kgm2"] == 0.0 else
               f"critical J^ {a['J_crit_kgm2']:.3f} kg·m² = {a['J_crit_fraction']:.3f} of J + D_jj")
         ld = a["least_damped"]
+        src = {k: ("n/a" if v["fraction"] is None else f"{v['fraction']:.3f}") for k, v in a["J_crit_by_source"].items()}
+        pg = a["period_growth"]
+        jm = a["J_crit_memory_fraction"]
         lines += [
             f"  {name}: J + D_jj = {a['J_motor_kgm2']:.3g} + {a['D_jj_kgm2']:.3g} = {a['J_total_kgm2']:.3f} kg·m², "
             f"Fv {a['Fv']:.3g} N·m·s/rad, kappa delta^2 {a['robust_gain']:.3g} N·m·s/rad; {jc}",
@@ -443,10 +596,17 @@ def format_report(rep: dict[str, object]) -> str:
             f"{a['spectral_radius']:.6f} ({'stable' if a['stable'] else 'UNSTABLE'})"
             + ("" if ld is None else f", least-damped pole {ld['freq_hz']:.3g} Hz, damping {ld['damping']:.3g}"),
             "    the loop is unstable at this J^: no learning gain or sensitivity" if not a["stable"] else
+            f"    sensitivity peak {a['sensitivity_peak']:.3f} at {a['sensitivity_peak_hz']:.3g} Hz" if pg is None else
             f"    learning gain |Q(1 + K1 P)| peak {a['learning_gain_peak']:.3f} "
             f"at {a['learning_gain_peak_hz']:.3g} Hz "
             f"(DC {a['learning_gain_dc']:.3f}; above 1: the memory amplifies that frequency every period); "
             f"sensitivity peak {a['sensitivity_peak']:.3f} at {a['sensitivity_peak_hz']:.3g} Hz",
+            f"    q^dd from the {a['acc_source']}; critical J^ / (J + D_jj) with q^dd from the observer {src['observer']}, "
+            f"from the sensor {src['sensor']}",
+            "    no learning memory" if pg is None else
+            f"    memory closed: least-damped mode x{pg['per_period']:.3f} per period at {pg['freq_hz']:.3g} Hz "
+            f"({'grows' if pg['per_period'] >= 1 else 'decays'}); it grows from J^ = "
+            + ("n/a (J^ not in the loop or never)" if jm is None else f"{jm:.3f} (J + D_jj)"),
         ]
     return "\n".join(lines)
 
@@ -486,6 +646,7 @@ def write_png(axes: dict[str, dict[str, object]], path: Path, title: str) -> Non
         if row[2].get_legend_handles_labels()[0]:
             row[2].legend(loc="lower left", fontsize=8)
         peak = ("unstable at the evaluated Ĵ" if not a["stable"] else
+                "no learning memory" if a["learning_gain_peak"] is None else
                 f"peak {a['learning_gain_peak']:.3g} at {a['learning_gain_peak_hz']:.3g} Hz")
         row[2].set(xlabel="frequency (Hz)", ylabel="|Q (1 + K1 P)| per period",
                    title=f"{name}: learning gain per period ({peak})")

@@ -14,6 +14,7 @@ their targets and renamed into place together once the command is done.
 from __future__ import annotations
 
 import argparse
+import importlib
 import math
 import os
 import signal
@@ -377,6 +378,12 @@ def _print_scenario(sc: object, summary: dict, runs: dict, out: Path) -> None:
         lc = ", ".join(f"{x:.3f}" for x in r.metrics["axes"]["pan"]["rms_e_deg_per_period"])
         lt = ", ".join(f"{x:.3f}" for x in r.metrics["axes"]["tilt"]["rms_e_deg_per_period"])
         print(f"learning curve {labels[name]}: RMS e per period (deg) pan [{lc}]  tilt [{lt}]")
+    for name, r in runs.items():
+        d = {a: v["disturbance"] for a, v in r.metrics["axes"].items() if "disturbance" in v}
+        if d:
+            print(f"disturbance alone {labels[name]} (the run less its undisturbed twin): "
+                  + "  ".join(f"{a} RMS e {v['rms_e_deg']:.4f} deg, worst {v['worst_e_deg']:.4f} deg, "
+                              f"RMS τ {v['rms_tau']:.3f} N·m" for a, v in d.items() if v["rms_e_deg"] is not None))
     for name, r in runs.items():
         ax = r.metrics["axes"]
         if r.metrics.get("controller", "hybrid") not in ("hybrid", "adaptive"):
@@ -825,6 +832,8 @@ def build_parser() -> argparse.ArgumentParser:
                    default=30.0, metavar="S", help="length, s (default 30; the report's window starts at 3 s)")
     s.add_argument("--seed", type=SEED, default=0, metavar="N", help="encoder noise seed (default 0)")
     s.set_defaults(func=cmd_estimators)
+
+    importlib.import_module(f"{__package__}.sensitivity").add_parser(sub)  # a command module (issue 17's layout)
     return p
 
 

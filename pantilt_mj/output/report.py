@@ -94,6 +94,14 @@ _ROB_COLS = [("pan", "worst_e_deg", "pan worst |e|°"), ("pan", "rms_e_deg", "pa
 _ROB_EXTRA = [(ax, c, f"{ax} {h}") for ax in ("pan", "tilt")
               for c, h in (("chatter_tau", "chatter τ"), ("tau_peak_hz", "τ peak Hz"), ("J_hat_min", "Ĵ min"),
                            ("J_hat_max", "Ĵ max"))]
+# what the torque disturbance alone did (metrics ``axes.<ax>.disturbance``, paired with the undisturbed twin)
+_ROB_DIST = [(ax, c, f"{ax} dist {h}") for ax in ("pan", "tilt")
+             for c, h in (("rms_e_deg", "RMS e°"), ("worst_e_deg", "worst°"), ("rms_tau", "RMS τ"))]
+
+
+def _ratio_keys() -> list[str]:
+    """The robustness columns that get a ratio row: the criteria from the first event on and the disturbance's."""
+    return [f"{ax}_{c}" for ax, c, _ in _ROB_COLS] + [f"dist_{ax}_{c}" for ax, c, _ in _ROB_DIST]
 
 
 def robustness_entry(sc: object, summary: dict, interrupted: bool = False) -> dict:
@@ -106,6 +114,7 @@ def robustness_entry(sc: object, summary: dict, interrupted: bool = False) -> di
             **{f"{ax}_{c}": m["from_first_event"]["axes"][ax][c] for ax, c, _ in _ROB_COLS},
             **{f"whole_{ax}_{c}": m["axes"][ax][c] for ax, c, _ in _ROB_COLS},
             **{f"whole_{ax}_{c}": m["axes"][ax].get(c) for ax, c, _ in _ROB_EXTRA},
+            **{f"dist_{ax}_{c}": m["axes"][ax].get("disturbance", {}).get(c) for ax, c, _ in _ROB_DIST},
         }
     # every other variant over no-AFB; None unless both runs completed
     ratios: dict[str, dict | None] = {}
@@ -116,8 +125,7 @@ def robustness_entry(sc: object, summary: dict, interrupted: bool = False) -> di
             continue
         ratios[name] = None
         if a["status"] == b["status"] == "completed":
-            ratios[name] = {f"{ax}_{c}": (None if a[f"{ax}_{c}"] is None or not b[f"{ax}_{c}"]
-                                          else a[f"{ax}_{c}"] / b[f"{ax}_{c}"]) for ax, c, _ in _ROB_COLS}
+            ratios[name] = {k: (None if a[k] is None or not b[k] else a[k] / b[k]) for k in _ratio_keys()}
     checks = summary.get("checks")
     return {
         "scenario": sc.name, "file": str(sc.path), "description": sc.description,  # type: ignore[attr-defined]
@@ -137,10 +145,13 @@ def format_robustness(entries: list[dict]) -> str:
     sw = max([8] + [len(e["scenario"]) for e in entries])
     vw = max([7] + [len(v) for e in entries for v in e["variants"]])
     head = (f"{'scenario':<{sw}}  {'from s':>6}  {'variant':<{vw}}" + "".join(f"{h:>16}" for _, _, h in _ROB_COLS)
-            + "".join(f"{h:>15}" for _, _, h in _ROB_EXTRA) + "  status")
+            + "".join(f"{h:>15}" for _, _, h in _ROB_EXTRA) + "".join(f"{h:>18}" for _, _, h in _ROB_DIST)
+            + "  status")
     lines = ["Robustness: worst-case |e| and RMS e (deg, true error q_d − q) and RMS τ (N·m) per axis, from the "
              "scenario's first event on ('from s'; 0 without events).",
              "Whole run: chatter τ = RMS τ above 3 Hz (N·m), τ peak Hz = its largest line, Ĵ min / max (kg·m²).",
+             "dist: what the torque disturbance alone did, the run less its undisturbed twin (RMS and worst Δe, "
+             "deg; RMS Δτ, N·m; n/a without torque events).",
              "'÷ V' rows: variant V / the scenario's compare.baseline (no_afb unless set; below 1: V better than the "
              "baseline; n/a unless both runs completed).",
              head, "-" * len(head)]
@@ -154,11 +165,14 @@ def format_robustness(entries: list[dict]) -> str:
                 st += ", as expected"
             lead = f"{e['scenario']:<{sw}}  {e['t_from']:>6.2f}" if first else f"{'':<{sw}}  {'':>6}"
             lines.append(f"{lead}  {name:<{vw}}" + "".join(f"{cell(v[f'{ax}_{c}']):>16}" for ax, c, _ in _ROB_COLS)
-                         + "".join(f"{cell(v.get(f'whole_{ax}_{c}')):>15}" for ax, c, _ in _ROB_EXTRA) + f"  {st}")
+                         + "".join(f"{cell(v.get(f'whole_{ax}_{c}')):>15}" for ax, c, _ in _ROB_EXTRA)
+                         + "".join(f"{cell(v.get(f'dist_{ax}_{c}')):>18}" for ax, c, _ in _ROB_DIST) + f"  {st}")
             first = False
         for name, r in e["ratios_over_no_afb"].items():
             lines.append(f"{'':<{sw}}  {'':>6}  {'÷ ' + name:<{vw}}"
-                         + "".join(f"{cell((r or {}).get(f'{ax}_{c}')):>16}" for ax, c, _ in _ROB_COLS))
+                         + "".join(f"{cell((r or {}).get(f'{ax}_{c}')):>16}" for ax, c, _ in _ROB_COLS)
+                         + " " * (15 * len(_ROB_EXTRA))
+                         + "".join(f"{cell((r or {}).get(f'dist_{ax}_{c}')):>18}" for ax, c, _ in _ROB_DIST))
     return "\n".join(lines)
 
 
@@ -169,20 +183,23 @@ def robustness_files(entries: list[dict]) -> dict[str, str]:
 
     keys = [f"{ax}_{c}" for ax, c, _ in _ROB_COLS]
     whole = [f"whole_{k}" for k in keys] + [f"whole_{ax}_{c}" for ax, c, _ in _ROB_EXTRA]
+    dist = [f"dist_{ax}_{c}" for ax, c, _ in _ROB_DIST]
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(["scenario", "variant", "label", "afb", "status", "t_end", "reason", "t_from", *keys, *whole])
+    w.writerow(["scenario", "variant", "label", "afb", "status", "t_end", "reason", "t_from", *keys, *whole, *dist])
     for e in entries:
         for name, v in e["variants"].items():
             w.writerow([e["scenario"], name, v["label"], v["afb"], v["status"], v["t_end"], v["reason"], e["t_from"],
-                        *("" if v.get(k) is None else v[k] for k in keys + whole)])
+                        *("" if v.get(k) is None else v[k] for k in keys + whole + dist)])
         for name, r in e["ratios_over_no_afb"].items():
             if r is not None:
                 b = e.get("baseline", "no_afb")
                 w.writerow([e["scenario"], f"{name}/{b}", f"ratio {name} / {b}", "", "", "", "", e["t_from"],
-                            *("" if r[k] is None else r[k] for k in keys)] + [""] * len(whole))
+                            *("" if r[k] is None else r[k] for k in keys)] + [""] * len(whole)
+                           + ["" if r[k] is None else r[k] for k in dist])
     cols = {k: f"{h}, from t_from" for k, (_, _, h) in zip(keys, _ROB_COLS)}
     cols.update({f"whole_{k}": f"{h}, whole run" for k, (_, _, h) in zip(keys, _ROB_COLS)})
     cols.update({f"whole_{ax}_{c}": f"{h}, whole run" for ax, c, h in _ROB_EXTRA})
+    cols.update({f"dist_{ax}_{c}": f"{h}, run less its undisturbed twin" for ax, c, h in _ROB_DIST})
     return {"robustness.csv": buf.getvalue(),
             "robustness.json": json.dumps({"columns": cols, "scenarios": entries}, indent=2, allow_nan=False) + "\n"}

@@ -21,7 +21,7 @@ from pydantic_core import PydanticUndefined
 
 from ..sim import events as ev
 from .schema import (Attribution, AttributionStep, Check, Controller, Encoder, Expect, Observer, Plant, Scenario,
-                       Simulation, Trajectory, Variant)
+                     Sensing, Simulation, Trajectory, Variant)
 
 __all__ = ["render", "main"]
 
@@ -251,7 +251,7 @@ def render() -> str:
         "",
     ]
     sections = [("simulation", Simulation), ("plant", Plant), ("trajectory", Trajectory), ("encoder", Encoder),
-                ("observer", Observer), ("controller", Controller)]
+                ("observer", Observer), ("sensing", Sensing), ("controller", Controller)]
     for name, model in sections:
         out += [f"## `[{name}]`", "", _doc(model), "", *_table(model), ""]
     out += ["## `[variants.NAME]`", "",
@@ -283,6 +283,11 @@ def render() -> str:
             "",
             "The event list is in each run's `metrics.json` (`events`), and the metrics over the window from the",
             "first event on are under `from_first_event` (ratios: `ratios.VARIANT.AXIS.from_first_event`).",
+            "A run with torque events (`torque_*`) is paired with its undisturbed twin (the same scenario, seed",
+            "and variant without them, run alongside): `axes.AXIS.disturbance` holds `rms_e_deg` and",
+            "`worst_e_deg` (RMS and largest |e_with − e_without|, deg) and `rms_tau` (RMS of τ_with − τ_without,",
+            "N·m), what the disturbance alone did (ratios: `ratios.VARIANT.AXIS.disturbance`); a run without",
+            "torque events has no such block.",
             ""]
     for cls in ev.EVENT_CLASSES:
         kind = typing.get_args(cls.model_fields["kind"].annotation)[0]

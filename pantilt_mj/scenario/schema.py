@@ -119,6 +119,25 @@ class Observer(_Section):
     eps2: float | None = Field(None, gt=0, description="eq (4), s")
 
 
+class Sensing(_Section):
+    """Where the controller's q̂̈ comes from, and the acceleration sensor's model (defaults:
+    pantilt_mj.sensing.accel.AccelSensorConfig, the ideal sensor)."""
+
+    acceleration: Literal["observer", "sensor"] = Field(
+        "observer", description="'observer': the CHGO's q̂̈ (eq 4); 'sensor': MuJoCo's joint acceleration after "
+                                "each physics step through the model below (q̂, q̂̇ still from the observer)")
+    noise_density: float | None = Field(None, ge=0, description="sensor white noise, rad/s²/√Hz (default 0)")
+    bias: float | None = Field(None, description="sensor bias, rad/s² (default 0)")
+    bandwidth_hz: float | None = Field(None, gt=0, description="first-order lag's corner, Hz (default: unlimited)")
+    latency_ticks: int | None = Field(None, ge=1, description="control ticks (default 1: the last physics step's q̈)")
+    quantisation: float | None = Field(None, ge=0, description="rad/s² per step (default 0: none)")
+
+    def config_kwargs(self) -> dict[str, object]:
+        """The keys set, as :class:`pantilt_mj.sensing.accel.AccelSensorConfig` arguments."""
+        kw = {k: v for k, v in self.model_dump(exclude={"acceleration"}).items() if v is not None}
+        return {"source": self.acceleration, **kw}
+
+
 class Controller(_Section):
     """The controller: ``kind`` picks it (docs/controllers.md); the hybrid law's gains (eq 14, 20-25) are
     diagonal entries, defaults eq (43)-(44); a baseline's gains default to the hybrid law's linear feedback."""
@@ -299,6 +318,7 @@ class Scenario(_Section):
     trajectory: Trajectory = Field(default_factory=Trajectory)
     encoder: Encoder = Field(default_factory=Encoder)
     observer: Observer = Field(default_factory=Observer)
+    sensing: Sensing = Field(default_factory=Sensing, description="[sensing]: the acceleration source")
     controller: Controller = Field(default_factory=Controller)
     variants: dict[str, Variant] = Field(default_factory=_default_variants, min_length=1,
                                          description="[variants.NAME]: the controller variants to run")

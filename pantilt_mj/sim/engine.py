@@ -190,7 +190,8 @@ ARRAY_KINDS = ("i1", "i1", "i1",            # qadr, dadr, uadr
                "f3", "f2", "f2",            # observer Ad, Bd, x
                "f2", "f1", "f1", "f2", "f1",  # law gains, scal, int_e, mem, phi
                "f2", "f2", "f2", "f2",      # work, est, law out, record (row k goes to _tick)
-               "i1", "f2")                  # encoder qpos addresses, cogging (after the afb flag)
+               "i1", "f2",                  # encoder qpos addresses, cogging (after the afb flag)
+               "f1", "f2", "f2")            # acceleration sensor params, state, noise (after the kind and flag)
 
 
 @numba.cfunc(types.void(types.voidptr, types.voidptr), cache=True)
@@ -229,6 +230,7 @@ def control(m, d):  # noqa: ANN001, ANN201 - the mjcb_control signature
         _f2(b, 12), _f1(b, 13), _f1(b, 14), _f2(b, 15), _f1(b, 16),
         _f2(b, 17), _f2(b, 18), _f2(b, 19), _f2(b, 20)[k],
         b[AFB] != 0, _i1(b, 21), _f2(b, 22), b[KIND], b[TRUE_STATE] != 0,
+        _f1(b, 23), _f2(b, 24), _f2(b, 25),
     )
     k += 1
     b[K] = k

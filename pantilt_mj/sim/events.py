@@ -38,8 +38,10 @@ Semantics, per event kind (the keys are in scenarios/README.md):
   centre of mass and inertia about the new centre of mass change consistently
   (parallel-axis theorem); the rod's axial inertia is unchanged.
 * torques (``torque_sine``, ``torque_step``, ``torque_pulse``,
-  ``torque_random``): added to the joint torque over [start, end) (default:
-  to the end of the run). ``torque_random`` is Gaussian noise band-limited to
+  ``torque_random``, ``torque_step_train``): added to the joint torque over
+  [start, end) (default: to the end of the run). ``torque_sine`` takes its
+  period in s or its ``frequency`` in Hz; ``torque_step_train`` repeats a
+  step of ``value`` for ``duty`` of every ``period`` (0 or −value between). ``torque_random`` is Gaussian noise band-limited to
   ``bandwidth`` Hz (FFT brick-wall filter of white noise drawn from
   ``seed``, or from the scenario's seed and the event's index), zero mean,
   scaled to RMS ``std`` exactly over its window.
@@ -79,7 +81,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = [
     "DRIFT_UPDATE_S", "Event", "EVENT_KINDS", "compile_events", "event_spans", "event_records",
-    "timeline_problem", "needs_noise", "located",
+    "timeline_problem", "needs_noise", "located", "is_disturbance", "without_disturbances",
 ]
 
 #: Update interval of a drift (s): a drifting parameter is rewritten every 10 ms.
@@ -228,11 +230,26 @@ class TorqueSine(_Torque):
     amplitude: float = Field(description="N·m")
     period: Literal["trajectory"] | Annotated[float, Field(gt=0)] = Field(
         "trajectory", description="s; 'trajectory': the desired trajectory's period (2π s for eq 42)")
+    frequency: float | None = Field(None, gt=0, description="Hz, in place of period (period = 1 / frequency)")
     phase: float = Field(0.0, description="rad")
 
+    @model_validator(mode="before")
+    @classmethod
+    def _period_or_frequency(cls, data: object) -> object:
+        if isinstance(data, dict) and "period" in data and data.get("frequency") is not None:
+            raise located("frequency", "give period or frequency, not both")
+        return data
+
+    def period_s(self, trajectory_period: float) -> float:
+        """The sine's period (s), given the trajectory's."""
+        if self.frequency is not None:
+            return 1.0 / self.frequency
+        return trajectory_period if self.period == "trajectory" else float(self.period)
+
     def describe(self) -> str:
-        p = "T" if self.period == "trajectory" else f"{_fmt(self.period)} s"
-        return f"sine {_fmt(self.amplitude)} N·m, period {p}, on {self.joint}"
+        p = (f"{_fmt(self.frequency)} Hz" if self.frequency is not None else
+             "period T" if self.period == "trajectory" else f"period {_fmt(self.period)} s")
+        return f"sine {_fmt(self.amplitude)} N·m, {p}, on {self.joint}"
 
 
 class TorqueStep(_Torque):
@@ -275,6 +292,26 @@ class TorqueRandom(_Torque):
 
     def describe(self) -> str:
         return f"random {_fmt(self.std)} N·m RMS, ≤ {_fmt(self.bandwidth)} Hz, on {self.joint}"
+
+
+class TorqueStepTrain(_Torque):
+    """A train of torque steps: ``value`` for ``duty`` of every ``period`` from start, then 0 (``bipolar``: −value
+    instead of 0), e.g. a periodic knock or a load switched on and off; end default: the run's end."""
+
+    kind: Literal["torque_step_train"]
+    value: float = Field(description="N·m, the step's height")
+    period: float = Field(gt=0, description="s, from one step's rise to the next")
+    duty: float = Field(0.5, gt=0, lt=1, description="fraction of each period at value")
+    bipolar: bool = Field(False, description="between the steps −value rather than 0 (a square wave of ±value)")
+
+    def samples(self, t: np.ndarray) -> np.ndarray:
+        """The torque (N·m) at run times ``t`` (s), all at or after start."""
+        on = np.mod(t - self.start, self.period) < self.duty * self.period * (1 - 1e-12)
+        return np.where(on, self.value, -self.value if self.bipolar else 0.0)
+
+    def describe(self) -> str:
+        level = f"±{_fmt(self.value)}" if self.bipolar else f"{_fmt(self.value)}"
+        return f"step train {level} N·m, period {_fmt(self.period)} s, duty {_fmt(self.duty)}, on {self.joint}"
 
 
 # -- sensor faults ------------------------------------------------------------
@@ -352,12 +389,12 @@ class TorqueLimit(_EventBase):
 
 
 EVENT_CLASSES = (MotorInertia, StaticFriction, ViscousFriction, Payload, TorqueSine, TorqueStep, TorquePulse,
-                 TorqueRandom, EncoderDropout, EncoderGlitch, EncoderNoise, EncoderResolution, TorqueLimit)
+                 TorqueRandom, TorqueStepTrain, EncoderDropout, EncoderGlitch, EncoderNoise, EncoderResolution, TorqueLimit)
 EVENT_KINDS: tuple[str, ...] = tuple(c.model_fields["kind"].annotation.__args__[0] for c in EVENT_CLASSES)
 
 Event = Annotated[
     Union[MotorInertia, StaticFriction, ViscousFriction, Payload, TorqueSine, TorqueStep, TorquePulse,
-          TorqueRandom, EncoderDropout, EncoderGlitch, EncoderNoise, EncoderResolution, TorqueLimit],
+          TorqueRandom, TorqueStepTrain, EncoderDropout, EncoderGlitch, EncoderNoise, EncoderResolution, TorqueLimit],
     Field(discriminator="kind"),
 ]
 
@@ -404,6 +441,16 @@ def timeline_problem(events: Sequence[_EventBase], duration: float, control_rate
                 return (f"events.{i}.at: overlaps events.{j} (both change {what} at the same time), "
                         f"got {a.start!r}")
     return None
+
+
+def is_disturbance(ev: _EventBase) -> bool:
+    """True for an external torque disturbance (the events a run's ``disturbance`` metrics pair away)."""
+    return isinstance(ev, _Torque)
+
+
+def without_disturbances(events: Sequence[_EventBase]) -> list[_EventBase]:
+    """``events`` less its torque disturbances: the undisturbed twin's event list (the rest in order)."""
+    return [e for e in events if not is_disturbance(e)]
 
 
 def needs_noise(events: Sequence[_EventBase]) -> bool:
@@ -580,8 +627,9 @@ def compile_events(
                 continue
             t = np.arange(k0, k1) * dt
             if isinstance(ev, TorqueSine):
-                P = period if ev.period == "trajectory" else float(ev.period)
-                dist[k0:k1, j] += ev.amplitude * np.sin(2.0 * np.pi * t / P + ev.phase)
+                dist[k0:k1, j] += ev.amplitude * np.sin(2.0 * np.pi * t / ev.period_s(period) + ev.phase)
+            elif isinstance(ev, TorqueStepTrain):
+                dist[k0:k1, j] += ev.samples(t)
             elif isinstance(ev, (TorqueStep, TorquePulse)):
                 dist[k0:k1, j] += ev.value
             elif isinstance(ev, TorqueRandom):

@@ -36,6 +36,7 @@ from ..control.base import KIND_USER
 from ..control.hybrid import HybridLaw
 from ..plant.dynamics import PlantParams
 from ..plant.model import JOINTS, drive_joint, encoder_qadr
+from ..sensing.accel import AccelSensor, accel_read
 from ..sensing.encoder import Encoder
 from ..sensing.observer import CascadedHGO
 from .record import Record
@@ -112,6 +113,8 @@ class ClosedLoop:
     :mod:`pantilt_mj.control.base` (the hybrid law, a baseline, a user's
     controller: those run on the Python engine). ``true_state`` (tests only):
     feed the controller the true state instead of the observer's estimates.
+    ``accel``: the acceleration sensor (:mod:`pantilt_mj.sensing.accel`; default: the observer
+    supplies q̂̈).
     """
 
     model: mujoco.MjModel
@@ -132,6 +135,7 @@ class ClosedLoop:
     on_chunk: Callable[[Record, int, int], None] | None = None
     engine: str = "compiled"
     true_state: bool = False
+    accel: AccelSensor | None = None
     data: mujoco.MjData = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -166,6 +170,9 @@ class ClosedLoop:
         if self.disturbance is None:
             self.disturbance = np.zeros((self.ticks, self.n))
         self.noise = self.encoder.draw_noise(self.ticks, always=self.noise_always)
+        if self.accel is None:
+            self.accel = AccelSensor(n=self.n, dt=self.control_dt)
+        self._acc_noise = self.accel.draw_noise(self.ticks)
         self.record = Record(n=self.n, capacity=self.ticks)
         self._work = np.zeros((4 + self.compute_delay_ticks, self.n))
         self._est = np.zeros((3, self.n))
@@ -174,19 +181,21 @@ class ClosedLoop:
     # -- the callback -----------------------------------------------------
     def tick_arrays(self) -> tuple[np.ndarray, ...]:
         """The arrays of :func:`_tick` after the MuJoCo ones, in its argument order: up to the whole
-        record, whose row k the tick gets, then (after the ``afb`` flag) ``eadr`` and the cogging array
+        record, whose row k the tick gets, then (after the ``afb`` flag) ``eadr`` and the cogging array,
+        and (after the kind and the true-state flag) the acceleration sensor's params, state and noise
         (the compiled engine unpacks the same list)."""
-        enc, obs, law = self.encoder, self.observer, self.law
+        enc, obs, law, acc = self.encoder, self.observer, self.law, self.accel
         return (self.qadr, self.dadr, self.uadr, self.desired, self.noise, self.disturbance,
                 enc.params, enc.buf, enc.head, obs.Ad, obs.Bd, obs.x,
                 law.gains, law.scal, law.int_e, law.mem, law.phi,
-                self._work, self._est, law.out, self.record.data, self.eadr, self._cog)
+                self._work, self._est, law.out, self.record.data, self.eadr, self._cog,
+                acc.params, acc.state, self._acc_noise)
 
     def _callback(self, m: mujoco.MjModel, d: mujoco.MjData) -> None:
         if d.time < self._t_next or self._k >= self._stop:
             return
         k = self._k
-        *arrays, rec, eadr, cog = self.tick_arrays()
+        *arrays, rec, eadr, cog, acc_p, acc_s, acc_n = self.tick_arrays()
         kind = getattr(self.law, "kind", 0)
         try:
             if kind == KIND_USER:
@@ -195,7 +204,8 @@ class ClosedLoop:
                     return
             else:
                 status = _tick(k, self.control_dt, d.qpos, d.qvel, d.qacc, d.ctrl, d.qfrc_applied,
-                               *arrays, rec[k], self.law.config.has_J, eadr, cog, kind, self.true_state)
+                               *arrays, rec[k], self.law.config.has_J, eadr, cog, kind, self.true_state,
+                               acc_p, acc_s, acc_n)
         except Exception as exc:  # noqa: BLE001 - as the compiled engine: the run ends, the process goes on
             print(f"pantilt_mj: tick {k}: {type(exc).__name__}: {exc}", file=sys.stderr)
             self._stop, self._reason = k, REASONS[STATUS_FAULT]
@@ -216,6 +226,7 @@ class ClosedLoop:
         (qadr, dadr, uadr, desired, noise, dist, enc_p, enc_b, enc_h, Ad, Bd, obs_x,
          gains, _scal, _int_e, _mem, phi, work, est, out) = arrays
         _sense(k, d.qpos, qadr, eadr, noise, enc_p, enc_b, enc_h, Ad, Bd, obs_x, work, est)
+        accel_read(k, d.qacc, dadr, self.accel.params, self.accel.state, self._acc_noise, est)
         if self.true_state:
             _true_state(d.qpos, d.qvel, d.qacc, qadr, dadr, est)
         des = desired[k]
@@ -243,6 +254,7 @@ class ClosedLoop:
         self.encoder.reset(q0)
         self.observer.reset(self.encoder.read(q0))
         self.law.reset()
+        self.accel.reset()
         self._work[:] = 0.0  # no torque command pending from an earlier run
         # actions with a negative tick run here, before the first physics step (events: restore nominal values)
         pre = 0

@@ -7,6 +7,12 @@ full period, RMS e per period (the learning curve), the final adaptive
 estimates against the plant's true J and Fs, the RMS error of every estimate
 against truth, and the fraction of ticks in torque saturation.
 
+The disturbance's own effect (:func:`disturbance_metrics`): a run with
+torque-disturbance events is paired with its undisturbed twin (the same
+scenario, seed and variant without those events); per axis, ``rms_e_deg`` and
+``worst_e_deg`` are the RMS and the largest |e_with − e_without| (degrees) and
+``rms_tau`` the RMS of τ_with − τ_without (N·m), over the ticks both ran.
+
 Where the torque goes: ``chatter_tau`` is the RMS of the recorded τ with its
 spectrum at and below ``CHATTER_CUTOFF_HZ`` removed (an ideal high-pass by
 FFT over the whole run, mean removed): the eq (42) trajectory's own torque
@@ -26,7 +32,7 @@ import numpy as np
 from ..plant.model import JOINTS
 from .record import Record
 
-__all__ = ["compute_metrics", "window_metrics", "CHATTER_CUTOFF_HZ", "torque_spectrum"]
+__all__ = ["compute_metrics", "window_metrics", "disturbance_metrics", "CHATTER_CUTOFF_HZ", "torque_spectrum"]
 
 # Hz: the torque content above it is chatter (eq 42's fundamental is 1/(2π) ≈ 0.16 Hz; its
 # torque is smooth but for friction's sign steps).
@@ -128,3 +134,18 @@ def window_metrics(record: Record, t_from: float) -> dict[str, object]:
             "rms_tau": _f(_rms(tau[:, j])) if len(e) else None,
         }
     return {"t_from": float(t_from), "ticks": int(sel.sum()), "axes": axes}
+
+
+def disturbance_metrics(with_dist: Record, without: Record) -> dict[str, dict[str, float | None]]:
+    """Per axis, what the disturbance alone did: RMS and worst |e_with − e_without| (deg), RMS Δτ (N·m).
+
+    The two records are paired tick by tick over the ticks both hold (a diverged run is shorter); the
+    errors are the true ones (q_d − q), so the paired difference is q_without − q_with.
+    """
+    k = min(with_dist.size, without.size)
+    de = np.degrees(without["q"][:k] - with_dist["q"][:k])
+    dtau = with_dist["tau"][:k] - without["tau"][:k]
+    return {name: {"rms_e_deg": _f(_rms(de[:, j])) if k else None,
+                   "worst_e_deg": _f(np.max(np.abs(de[:, j]))) if k else None,
+                   "rms_tau": _f(_rms(dtau[:, j])) if k else None}
+            for j, name in enumerate(JOINTS)}

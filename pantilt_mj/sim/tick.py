@@ -18,6 +18,7 @@ import numpy as np
 
 from ..control.base import control_step
 from ..control.hybrid import G_TAUMAX
+from ..sensing.accel import accel_read
 from ..sensing.encoder import encoder_read
 from ..sensing.observer import chgo_step
 from .record import FIELDS
@@ -131,6 +132,7 @@ def _tick(
     gains: np.ndarray, scal: np.ndarray, int_e: np.ndarray, mem: np.ndarray, phi: np.ndarray,
     work: np.ndarray, est: np.ndarray, law_out: np.ndarray, row: np.ndarray, afb: bool,
     eadr: np.ndarray, cogging: np.ndarray, kind: int, true_state: bool,
+    acc_params: np.ndarray, acc_state: np.ndarray, acc_noise: np.ndarray,
 ) -> int:
     """One control tick; returns a status code (0 ok).
 
@@ -147,8 +149,13 @@ def _tick(
     ``kind``: the built-in controller (:func:`pantilt_mj.control.base.control_step`). ``true_state`` (tests
     only): the controller is fed the true state instead of the observer's estimates (the observer still
     runs; the q_hat columns then hold what was fed).
+
+    ``acc_params``, ``acc_state``, ``acc_noise``: the acceleration sensor
+    (:func:`pantilt_mj.sensing.accel.accel_read`); with ``sensing.acceleration = "sensor"`` its reading
+    replaces the observer's q̂̈ (and the qdd_hat column holds it).
     """
     _sense(k, qpos, qadr, eadr, noise, enc_params, enc_buf, enc_head, Ad, Bd, obs_x, work, est)
+    accel_read(k, qacc, dadr, acc_params, acc_state, acc_noise, est)
     des = desired[k]
     if true_state:
         _true_state(qpos, qvel, qacc, qadr, dadr, est)

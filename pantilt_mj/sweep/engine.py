@@ -51,7 +51,12 @@ def metric_row(m: dict) -> dict:
     for ax in JOINTS:
         a = m["axes"][ax]
         for name in METRICS:
-            v = a["last_period"]["rms_e_deg"] if name == "last_period_rms_e_deg" else a.get(name)
+            if name == "last_period_rms_e_deg":
+                v = a["last_period"]["rms_e_deg"]
+            elif name.startswith("disturbance_"):  # the block is there only with torque events
+                v = a.get("disturbance", {}).get(name.removeprefix("disturbance_"))
+            else:
+                v = a.get(name)
             row[f"{ax}_{name}"] = _number(v)
     return row
 
