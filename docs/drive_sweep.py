@@ -3,12 +3,16 @@
     .venv/bin/python docs/drive_sweep.py [--duration S] [--scales 1,0.25,...] [--encoder motor|link]
     .venv/bin/python docs/drive_sweep.py --lags 0.001,0.003,0.01
 
-Runs scenarios/compliance.toml's three variants with the drive stiffness
+Runs scenarios/compliance.toml's three variants, plus the feedforward-only
+reading (``no_afb_feedforward``: no AFB, Ĵ q̈_d kept), classic AFB and the DOB
+(the two baselines that feed the acceleration back), with the drive stiffness
 scaled (k × scale on both joints, the damping ratio kept at 0.05, i.e. c ×
 √scale), and the rigid plant; or, with ``--lags``, scenarios/actuator_lag.toml's
 with the current-loop time constant set to each value (s). Prints each
-variant's RMS error and its ratio to no-AFB per axis. Every figure comes from
-the runs; nothing is typed in.
+variant's RMS error, its ratio to no-AFB per axis and its torque-saturation
+fraction, then, per variant, the stiffest row at which it saturates (more than
+1 % of ticks at the limit on an axis) or diverges. Every figure comes from the
+runs; nothing is typed in.
 """
 
 from __future__ import annotations
@@ -17,7 +21,13 @@ import argparse
 import math
 
 from pantilt_mj.runner import run_variant
-from pantilt_mj.scenario import load_scenario
+from pantilt_mj.scenario import Variant, load_scenario
+
+#: variants added to the scenario's own: the feedforward-only reading and the baselines that read q̂̈
+EXTRA = {"no_afb_feedforward": {"afb": False, "controller": {"no_afb_feedforward": True}},
+         "afb_classic": {"controller": {"kind": "afb_classic"}},
+         "dob": {"controller": {"kind": "dob"}}}
+SATURATED = 0.01  # fraction of ticks at the torque limit on an axis that counts as saturating
 
 
 def resonance_hz(k: float, jm: float, jl: float) -> float:
@@ -36,15 +46,18 @@ def main() -> None:
         sc = load_scenario("scenarios/actuator_lag.toml")
         rows = [("none", None)] + [(x, float(x)) for x in args.lags.split(",")]
         print("current-loop lag on the rigid plant; RMS true error (deg) per axis; ratio = variant / no_afb")
-        print(f"{'tau s':>9} {'f_c Hz':>8} {'':>9} {'variant':<12} {'pan RMS e':>9} {'tilt RMS e':>10}"
-              f" {'÷ pan':>6} {'÷ tilt':>6}  status")
+        print(f"{'tau s':>9} {'f_c Hz':>8} {'':>9} {'variant':<18} {'pan RMS e':>9} {'tilt RMS e':>10}"
+              f" {'÷ pan':>6} {'÷ tilt':>6}  saturation  status")
     else:
         sc = load_scenario("scenarios/compliance.toml")
         k0, c0 = sc.plant.stiffness, sc.plant.joint_damping
         rows = [("rigid", None)] + [(s, float(s)) for s in args.scales.split(",")]
         print(f"encoder on the {args.encoder}; RMS true error (deg) per axis; ratio = variant / no_afb")
-        print(f"{'scale':>9} {'f pan Hz':>8} {'f tilt Hz':>9} {'variant':<12} {'pan RMS e':>9} {'tilt RMS e':>10}"
-              f" {'÷ pan':>6} {'÷ tilt':>6}  status")
+        print(f"{'scale':>9} {'f pan Hz':>8} {'f tilt Hz':>9} {'variant':<18} {'pan RMS e':>9} {'tilt RMS e':>10}"
+              f" {'÷ pan':>6} {'÷ tilt':>6}  saturation  status")
+    sc = sc.model_copy(update={"variants": {**sc.variants, **{k: Variant.model_validate({**v, "label": k})
+                                                               for k, v in EXTRA.items()}}})
+    first_bad: dict[str, str] = {}
     for label, s in rows:
         if args.lags:
             plant = sc.plant.model_copy(update={"actuator_tau_s": None if s is None else [s, s]})
@@ -64,9 +77,17 @@ def main() -> None:
             ax = m["axes"]
             both = m["status"] == runs["no_afb"]["status"] == "completed"  # a diverged run's errors are partial
             r = [f"{ax[a]['rms_e_deg'] / base[a]['rms_e_deg']:>6.2f}" if both else f"{'n/a':>6}" for a in ("pan", "tilt")]
-            print(f"{label:>9} {f[0]:>8} {f[1]:>9} {v:<12} {ax['pan']['rms_e_deg']:>9.3f} {ax['tilt']['rms_e_deg']:>10.3f}"
-                  f" {r[0]} {r[1]}  {m['status']}" + (f" at {m['t_end']:.2f} s" if m["status"] == "diverged" else ""),
-                  flush=True)
+            sat = max(ax[a]["saturation_fraction"] or 0.0 for a in ("pan", "tilt"))
+            print(f"{label:>9} {f[0]:>8} {f[1]:>9} {v:<18} {ax['pan']['rms_e_deg']:>9.3f} {ax['tilt']['rms_e_deg']:>10.3f}"
+                  f" {r[0]} {r[1]}  sat {sat:6.1%}  {m['status']}"
+                  + (f" at {m['t_end']:.2f} s" if m["status"] == "diverged" else ""), flush=True)
+            if v not in first_bad and (m["status"] == "diverged" or sat > SATURATED):
+                first_bad[v] = (f"{m['status']} at scale {label} (f pan {f[0]} Hz, tilt {f[1]} Hz)"
+                                if m["status"] == "diverged" else
+                                f"saturates ({sat:.1%} of ticks) at scale {label} (f pan {f[0]} Hz, tilt {f[1]} Hz)")
+    print("\nthe stiffest row at which each variant saturates or diverges (rows from stiff to soft):")
+    for v in sc.variants:
+        print(f"  {v:<18} {first_bad.get(v, 'neither, on every row')}")
 
 
 if __name__ == "__main__":
