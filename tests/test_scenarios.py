@@ -163,7 +163,7 @@ def test_sigint_to_a_compare_subprocess(tmp_path):
 
 
 def test_progress_bar_goes_to_stderr_and_only_when_enabled(capsys):
-    from pantilt_mj.cli.app import _Progress
+    from pantilt_mj.cli.compare import _Progress
 
     bar = _Progress(10.0, enabled=True)
     on_chunk = bar.start("paper [afb]", 0.001)

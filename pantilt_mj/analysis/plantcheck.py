@@ -187,9 +187,7 @@ def plant_check(sc: "Scenario", variant: str | None = None, settings: dict[str, 
     from ..scenario.schema import wrap
 
     settings = SETTINGS if settings is None else settings
-    variant = variant or ("afb_desired" if "afb_desired" in sc.variants else next(iter(sc.variants)))
-    if variant not in sc.variants:
-        raise UserError(f"--variant: {variant!r} is not in {sc.path} (has {', '.join(sc.variants)})")
+    variant = sc.pick_variant(variant or ("afb_desired" if "afb_desired" in sc.variants else None))
     bad = [e.kind for e in sc.events if e.kind in _PLANT_EVENTS]
     if bad:
         raise UserError(f"{sc.path}: plant-check replays the nominal plant; events that change it ({bad[0]}) "

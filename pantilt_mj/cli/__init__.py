@@ -1,4 +1,19 @@
-"""The command line: parses, dispatches and prints; the top layer.
+"""The command line: parses, checks, dispatches and prints; the top layer (it may import every layer).
+
+One module per command, parser and handler side by side: ``run.py``, ``compare.py``, ``plot.py``,
+``gains.py``, ``validate.py``, ``estimators.py``, ``linear.py``, ``sweep.py`` (sweep, sweep-report),
+``plant.py`` (plant, plant-check), ``view.py`` (view, screenshot). ``common.py`` holds what they share:
+the parser class, the flag types (``SEED``, ``SECONDS``, ...), ``SCENARIO_HELP``, ``run_flags``,
+scenario loading and preflight, the recording helpers, and the exit codes. ``app.py`` holds only the
+registry :data:`~pantilt_mj.cli.app.COMMANDS`, ``build_parser()`` and ``main()``.
+
+A new command is a module ``pantilt_mj/cli/<command>.py`` with::
+
+    def add_parser(subparsers) -> None:   # common.add_command(subparsers, name, summary, description, run)
+    def run(args) -> int:                 # the exit code
+
+and one line in ``app.COMMANDS`` (its module name). Bad input raises :class:`pantilt_mj.errors.UserError`
+with a message naming the flag or field and why; ``main`` prints it as one ``error: ...`` line, exit 2.
 """
 
 from .app import main

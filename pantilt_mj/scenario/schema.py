@@ -318,6 +318,13 @@ class Scenario(_Section):
         base = self.path.parent if self.path else Path.cwd()
         return (base / self.plant.model).resolve()
 
+    def pick_variant(self, variant: str | None) -> str:
+        """``variant``, or the first when None; a one-line ``--variant`` error when the scenario has no such variant."""
+        variant = variant or next(iter(self.variants))
+        if variant not in self.variants:
+            raise UserError(f"--variant: {variant!r} is not in {self.path} (has {', '.join(self.variants)})")
+        return variant
+
     def controller_for(self, variant: str) -> Controller:
         """[controller] with the variant's overrides merged in."""
         v = self.variants[variant]

@@ -1,0 +1,253 @@
+"""What every command shares: the parser class and flag types, scenario loading and preflight, the
+recording and status helpers of run and compare, and the exit codes.
+
+Exit codes: 0 success; 1 ``compare --check`` found an expectation that does not hold; 2 bad input
+(one line on stderr, nothing already written lost); 3 a run diverged; 4 an internal error (a bug:
+traceback on stderr, nothing already written lost); 130 interrupted (Ctrl-C): partial results in
+``*.partial.*`` files, the previous results untouched.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from ..errors import UserError
+from ..output.files import Outputs
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..scenario.schema import Scenario
+
+EXIT_CHECK, EXIT_USAGE, EXIT_DIVERGED, EXIT_INTERNAL, EXIT_INTERRUPTED = 1, 2, 3, 4, 130
+
+SCENARIO_HELP = "scenario TOML file, or the name of a shipped one (e.g. paper)"
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse that reports bad flags as one line, exit 2, like every other user error."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        raise UserError(f"{self.prog}: {message}")
+
+
+def add_command(subparsers: argparse._SubParsersAction, name: str, summary: str, description: str,
+                run: Callable[[argparse.Namespace], int]) -> argparse.ArgumentParser:
+    """A subcommand ``name`` (``summary`` in the command list, ``description`` atop its -h) that calls ``run``."""
+    s = subparsers.add_parser(name, help=summary, description=description)
+    s.set_defaults(func=run)
+    return s
+
+
+def flag_type(check: Callable[[str], object], what: str) -> Callable[[str], object]:
+    """An argparse ``type``: ``check(text)`` or a one-line error saying what was expected."""
+    def parse(text: str) -> object:
+        try:
+            return check(text)
+        except (ValueError, OverflowError):
+            raise argparse.ArgumentTypeError(f"must be {what}, got {text!r}") from None
+    parse.__name__ = what
+    return parse
+
+
+def int_at_least(lo: int) -> Callable[[str], int]:
+    def check(text: str) -> int:
+        v = int(text)
+        if v < lo:
+            raise ValueError
+        return v
+    return check
+
+
+def float_where(ok: Callable[[float], bool]) -> Callable[[str], float]:
+    def check(text: str) -> float:
+        v = float(text)
+        if not (math.isfinite(v) and ok(v)):
+            raise ValueError
+        return v
+    return check
+
+
+NON_NEGATIVE_INT = flag_type(int_at_least(0), "a non-negative integer")
+SEED = NON_NEGATIVE_INT
+POSITIVE_INT = flag_type(int_at_least(1), "a positive integer")
+SECONDS = flag_type(float_where(lambda v: v > 0), "a positive number of seconds")
+NON_NEGATIVE = flag_type(float_where(lambda v: v >= 0), "a non-negative number")
+
+
+def progress_flag(s: argparse.ArgumentParser) -> None:
+    s.add_argument("--no-progress", action="store_true",
+                   help="no progress bar (it is off anyway when stderr is not a terminal)")
+
+
+def run_flags(s: argparse.ArgumentParser) -> None:
+    """The flags of the commands that run a scenario (run, compare)."""
+    s.add_argument("--out", metavar="OUT", help="results folder; files go to OUT/<scenario>/ (default: runs)")
+    s.add_argument("--seed", type=SEED, metavar="N",
+                   help="seed of every random draw, a non-negative integer (default: the scenario's, usually 0)")
+    s.add_argument("--duration", type=SECONDS, metavar="S",
+                   help="run length in simulated seconds (default: the scenario's, 62.8 s for paper)")
+    s.add_argument("--force", action="store_true",
+                   help="replace existing results (only once the new ones are complete)")
+    s.add_argument("--no-record", action="store_true",
+                   help="write no Rerun recording (with --force, an old one beside the results is removed)")
+    s.add_argument("--engine", choices=("compiled", "python"),
+                   help="override simulation.engine: compiled (default) or python (the reference)")
+
+
+def scenario_path(arg: str) -> Path:
+    from ..library import resolve_scenario
+
+    return resolve_scenario(arg)
+
+
+def load(arg: str):  # noqa: ANN202 - a Scenario
+    from ..scenario.schema import load_scenario
+
+    return load_scenario(scenario_path(arg))
+
+
+def out_top(args: argparse.Namespace) -> Path:
+    """OUT: every scenario's results go to OUT/<scenario>/ (default runs/)."""
+    top = Path(args.out) if args.out else Path("runs")
+    if top.exists() and not top.is_dir():
+        raise UserError(f"--out: {top} is a file, not a folder")
+    return top
+
+
+def check_duration(args: argparse.Namespace, sc) -> None:  # noqa: ANN001
+    """--duration must cover at least one control tick of the scenario."""
+    if args.duration is not None and args.duration * sc.simulation.control_rate < 1:
+        raise UserError(f"--duration: shorter than one control tick ({1 / sc.simulation.control_rate:g} s) "
+                        f"of {sc.path}, got {args.duration:g}")
+
+
+def preflight(sc, variants: Sequence[str], args: argparse.Namespace) -> None:  # noqa: ANN001
+    """Build every variant's closed loop (model, overrides, events) before any output is touched."""
+    from ..runner import build_loop
+
+    check_duration(args, sc)
+    for v in variants:
+        build_loop(sc, v, seed=args.seed, duration=args.duration)
+
+
+def check_viewer_flags(args: argparse.Namespace) -> None:
+    """--live needs a display to open a viewer on; --connect needs a Rerun URL."""
+    if getattr(args, "live", False):
+        from ..output.recording import display_problem
+
+        problem = display_problem()
+        if problem:
+            raise UserError(f"--live: {problem}; stream to a running viewer with --connect URL, "
+                            "or open the file afterwards with 'pantilt-mj view'")
+    url = getattr(args, "connect", None)
+    if url is not None:
+        from urllib.parse import urlsplit
+
+        parts = urlsplit(url)
+        try:
+            port = parts.port
+        except ValueError:
+            port = None
+        if parts.scheme not in ("rerun", "rerun+http", "rerun+https") or not parts.hostname or port is None:
+            raise UserError(f"--connect: not a Rerun viewer URL like rerun+http://127.0.0.1:9876/proxy, got {url!r}")
+
+
+def exit_for(status: str) -> int:
+    return EXIT_DIVERGED if status == "diverged" else 0
+
+
+def status_line(name: str, variant: str, metrics: dict) -> str:
+    """``name [variant]: status``, with the time and reason when it did not complete."""
+    st = metrics["status"]
+    extra = f" at t = {metrics['t_end']:.3f} s: {metrics['reason']}" if st != "completed" else ""
+    return f"{name} [{variant}]: {st}{extra}"
+
+
+def print_status(name: str, variant: str, metrics: dict) -> None:
+    completed = metrics["status"] == "completed"
+    print(status_line(name, variant, metrics), file=sys.stdout if completed else sys.stderr)
+
+
+def recorder(args: argparse.Namespace, sc, outputs: Outputs, path: Path, roots: list[str],  # noqa: ANN001
+              variant: str | None):
+    """A Rerun recorder writing ``path``'s staged file (None with --no-record)."""
+    if args.no_record:
+        return None
+    import numpy as _np
+
+    from ..plant.model import load_model, read_params
+    from ..output.recording import Recorder
+    from ..scenario.schema import wrap
+
+    try:
+        model = load_model(sc.model_path(), sc.plant.overrides())
+    except UserError as exc:
+        raise wrap(sc.path, exc) from None
+    true = read_params(model)
+    live = getattr(args, "live", False)
+    connect = getattr(args, "connect", None)
+    meta = {"scenario": sc.name, "scenario_file": str(sc.path), "scenario_text": sc.text,
+            "variant": variant or ",".join(roots),
+            "seed": sc.simulation.seed if args.seed is None else args.seed}
+    rec = Recorder(outputs.stage(path), model, roots=roots, meta=meta,
+                   true_params={"J": _np.asarray(true.J), "Fs": _np.asarray(true.Fs)},
+                   spawn=live, connect=connect, target=path,
+                   duration=args.duration or sc.simulation.duration,
+                   chunk_seconds=0.1 if (live or connect) else 2.0)
+    rec.streaming = bool(live or connect)
+    return rec
+
+
+def chain(*callbacks):  # noqa: ANN001, ANN202 - on_chunk(record, start, stop) callbacks
+    cbs = [c for c in callbacks if c is not None]
+    if not cbs:
+        return None
+
+    def on_chunk(record, start, stop):  # noqa: ANN001, ANN202
+        for c in cbs:
+            c(record, start, stop)
+    return on_chunk
+
+
+def streaming(rec) -> bool:  # noqa: ANN001
+    return rec is not None and rec.streaming
+
+
+def log_to(rec, root: str):  # noqa: ANN001, ANN202
+    """While streaming to a viewer, log each ~0.1 s chunk as the loop produces it."""
+    return (lambda record, a, b: rec.log_chunk(root, record, a, b)) if streaming(rec) else None
+
+
+def log_run(rec, root: str, vr) -> None:  # noqa: ANN001
+    """A finished (or partial) variant run into the recording: its record unless streamed, and its events."""
+    if rec is None:
+        return
+    from ..sim.events import event_spans
+
+    if not streaming(rec):
+        rec.log_chunk(root, vr.record, 0, vr.record.size)  # one bulk write: cheaper than 0.1 s pieces
+    rec.log_events(root, event_spans(vr.scenario))
+
+
+def engine_override(sc: "Scenario", args: argparse.Namespace) -> "Scenario":
+    """The scenario with ``--engine`` (when given) in place of its ``simulation.engine``."""
+    if args.engine is not None:
+        sc.simulation.engine = args.engine
+    return sc
+
+
+def declare_recording(outputs: Outputs, path: Path, no_record: bool) -> None:
+    """The recording is an output; under --no-record an old one beside the new results is made obsolete."""
+    if no_record:
+        outputs.discard(path)
+    else:
+        outputs.add(path)
+
+
+def wrote(paths: Sequence[Path]) -> str:
+    return "wrote " + ", ".join(str(p) for p in paths)
+

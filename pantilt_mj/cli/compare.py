@@ -1,0 +1,205 @@
+"""``pantilt-mj compare``: every variant of one or more scenarios; Tables 1-2, or the robustness table."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+from ..errors import UserError
+from ..output.files import Outputs
+from ..output.report import format_attribution, format_robustness, format_tables, robustness_entry, robustness_files
+from .common import (EXIT_CHECK, EXIT_DIVERGED, EXIT_INTERRUPTED, SCENARIO_HELP, add_command, chain,
+                     declare_recording, engine_override, load, log_run, log_to, out_top, preflight, progress_flag,
+                     recorder, run_flags, status_line, wrote)
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    s = add_command(subparsers, "compare", "run every variant and print Tables 1-2 (several scenarios: the robustness table)",
+                    "Run every variant of each scenario; print the paper's Tables 1-2 with our figures and ratios; "
+                    "write OUT/<scenario>/compare.json, compare.rrd and <variant>/metrics.json. Several scenarios "
+                    "also give the robustness table, OUT/robustness.csv and .json.", run)
+    s.add_argument("scenario", nargs="+", metavar="SCENARIO", help=SCENARIO_HELP)
+    s.add_argument("--check", action="store_true", help="exit 1 when the scenario's [expect] does not hold")
+    progress_flag(s)
+    run_flags(s)
+
+
+class _Progress:
+    """A tqdm bar over simulated seconds on stderr (off when stderr is not a TTY, or with --no-progress)."""
+
+    def __init__(self, total: float, enabled: bool) -> None:
+        self.bar = None
+        if enabled:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=round(total, 3), unit="sim s", file=sys.stderr, dynamic_ncols=True,
+                            bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} sim s [{elapsed}<{remaining}]{postfix}")
+        self.done = 0.0
+
+    def start(self, what: str, dt: float) -> "Callable[[object, int, int], None] | None":
+        """The on_chunk callback of one run (None without a bar)."""
+        if self.bar is None:
+            return None
+        self.bar.set_postfix_str(what)
+        self._dt = dt
+
+        def on_chunk(record: object, a: int, b: int) -> None:
+            self.bar.update((b - a) * self._dt)
+        return on_chunk
+
+    def finish(self, seconds: float) -> None:
+        """One run is over: the bar moves to where it would have been had it run its whole length."""
+        self.done += seconds
+        if self.bar is not None:
+            self.bar.n = round(self.done, 3)
+            self.bar.refresh()
+
+    def say(self, text: str, err: bool = False) -> None:
+        f = sys.stderr if err else sys.stdout
+        if self.bar is None:
+            print(text, file=f)
+        else:
+            self.bar.write(text, file=f)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
+
+
+def _print_scenario(sc: object, summary: dict, runs: dict, out: Path) -> None:
+    """The single-scenario report: Tables 1-2, learning curves, estimates."""
+    labels = {k: (v.label or k) for k, v in sc.variants.items()}  # type: ignore[attr-defined]
+    print(f"\n{sc.name}: {sc.description}\n" if sc.description else f"\n{sc.name}\n")  # type: ignore[attr-defined]
+    print(format_tables(summary, labels))
+    if "attribution" in summary:
+        print(format_attribution(summary["attribution"]) + "\n")
+    for name, r in runs.items():
+        lc = ", ".join(f"{x:.3f}" for x in r.metrics["axes"]["pan"]["rms_e_deg_per_period"])
+        lt = ", ".join(f"{x:.3f}" for x in r.metrics["axes"]["tilt"]["rms_e_deg_per_period"])
+        print(f"learning curve {labels[name]}: RMS e per period (deg) pan [{lc}]  tilt [{lt}]")
+    for name, r in runs.items():
+        ax = r.metrics["axes"]
+        if r.metrics.get("controller", "hybrid") not in ("hybrid", "adaptive"):
+            continue  # a controller without adaptive estimates
+        j = " ".join(f"{a}: J^ {ax[a]['J_hat'] if ax[a]['J_hat'] is None else round(ax[a]['J_hat'], 3)}"
+                     f" (true {ax[a]['J_true']:g}), Fs^ {ax[a]['Fs_hat']:.3f} (true {ax[a]['Fs_true']:g})"
+                     for a in ax)
+        print(f"estimates {labels[name]}: {j}")
+
+
+def _robustness_targets(top: Path) -> list[Path]:
+    return [top / "robustness.csv", top / "robustness.json"]
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..runner import compare_summary, evaluate_checks, run_variant
+
+    scenarios = [engine_override(load(p), args) for p in args.scenario]  # validate every file before running any
+    names = [sc.name for sc in scenarios]
+    if len(set(names)) != len(names):
+        raise UserError(f"scenario names must be unique in one compare, got {names}")
+    for sc in scenarios:
+        preflight(sc, list(sc.variants), args)
+    multi = len(scenarios) > 1
+    top = out_top(args)
+    outs = {sc.name: top / sc.name for sc in scenarios}
+    outputs = Outputs(force=args.force)
+    for sc in scenarios:
+        out = outs[sc.name]
+        outputs.add(out / "compare.json", *(out / v / "metrics.json" for v in sc.variants))
+        declare_recording(outputs, out / "compare.rrd", args.no_record)
+    if multi:
+        outputs.add(*_robustness_targets(top))
+    length = {sc.name: args.duration or sc.simulation.duration for sc in scenarios}
+    progress = _Progress(sum(length[sc.name] * len(sc.variants) for sc in scenarios),
+                         enabled=not args.no_progress and sys.stderr.isatty())
+    entries: list[dict] = []
+    code = 0
+    with outputs:
+        try:
+            for sc in scenarios:
+                out = outs[sc.name]
+                runs: dict = {}
+                dt = 1.0 / sc.simulation.control_rate
+                rec = recorder(args, sc, outputs, out / "compare.rrd", list(sc.variants), None)
+                try:
+                    for v in sc.variants:
+                        on_chunk = chain(progress.start(f"{sc.name} [{v}]", dt), log_to(rec, v))
+                        vr = run_variant(sc, v, seed=args.seed, duration=args.duration, on_chunk=on_chunk)
+                        progress.finish(length[sc.name])
+                        runs[v] = vr
+                        outputs.write_json(out / v / "metrics.json", vr.metrics)
+                        log_run(rec, v, vr)
+                        if not multi or vr.metrics["status"] != "completed":
+                            progress.say(status_line(sc.name, v, vr.metrics), err=vr.metrics["status"] != "completed")
+                except KeyboardInterrupt as exc:
+                    partial = getattr(exc, "partial", None)
+                    progress.close()
+                    if partial is not None:
+                        runs[partial.variant] = partial
+                        outputs.write_json(out / partial.variant / "metrics.json", partial.metrics)
+                        log_run(rec, partial.variant, partial)
+                        print(f"{sc.name} [{partial.variant}]: interrupted at t = "
+                              f"{partial.metrics['t_end']:.3f} s", file=sys.stderr)
+                    if runs:
+                        summary = compare_summary(sc, runs)
+                        summary["status"] = "interrupted"
+                        outputs.write_json(out / "compare.json", summary)
+                        if rec is not None:
+                            rec.finish(summary)
+                        entries.append(robustness_entry(sc, summary, interrupted=True))
+                    if rec is not None:
+                        rec.close()
+                    if multi and entries:
+                        for f, text in robustness_files(entries).items():
+                            outputs.write_text(top / f, text)
+                    written = outputs.commit_partial()
+                    if written:
+                        print(f"partial results: {', '.join(str(p) for p in written)} "
+                              "(previous results untouched)", file=sys.stderr)
+                    print("interrupted", file=sys.stderr)
+                    return EXIT_INTERRUPTED
+                summary = compare_summary(sc, runs)
+                checks = evaluate_checks(sc, summary)
+                summary["checks"] = [{"metric": m, "passed": ok, "detail": d} for m, ok, d in checks]
+                outputs.write_json(out / "compare.json", summary)
+                if rec is not None:
+                    rec.finish(summary)
+                    rec.close()
+                if multi:
+                    entries.append(robustness_entry(sc, summary))
+                else:
+                    progress.close()
+                    _print_scenario(sc, summary, runs, out)
+                if any(r.metrics["status"] == "diverged" and sc.expect.status_for(n) != "diverged"
+                       for n, r in runs.items()):
+                    code = max(code, EXIT_DIVERGED)
+                if args.check:
+                    failed = [(m, d) for m, ok, d in checks if not ok]
+                    for m, ok, d in checks:
+                        if not multi:
+                            print(f"  check {'ok  ' if ok else 'FAIL'} {m}: {d}")
+                        elif not ok:
+                            progress.say(f"  check FAIL {sc.name}: {m}: {d}")
+                    if failed:
+                        progress.say(f"{sc.name}: {len(failed)} expectation(s) do not hold", err=True)
+                        code = code or EXIT_CHECK
+                    elif multi:
+                        progress.say(f"{sc.name}: all {len(checks)} expectation(s) hold")
+            if multi:
+                for f, text in robustness_files(entries).items():
+                    outputs.write_text(top / f, text)
+        finally:
+            progress.close()
+    if multi:
+        print()
+        print(format_robustness(entries))
+        print(f"wrote {top}/<scenario>/compare.json for {len(scenarios)} scenarios, "
+              + ", ".join(str(t) for t in _robustness_targets(top)))
+    else:
+        print(wrote([t for t in outputs.targets if t.name in ("compare.json", "compare.rrd")]))
+    return code
+

@@ -1,0 +1,67 @@
+"""``pantilt-mj sweep`` and ``sweep-report``: a sweep file's points on Dask, and the statistics of a store."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from ..errors import UserError
+from .common import EXIT_INTERRUPTED, POSITIVE_INT, add_command, progress_flag
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    s = add_command(subparsers, "sweep", "run a sweep file's points on Dask and report the paired statistics",
+                    "Run every (point, variant, seed) of a sweep file on a Dask cluster (a LocalCluster on the "
+                    "loopback interface by default), store the rows in DIR (a Parquet dataset), and print the "
+                    "paired statistics of each variant against the baseline (docs/sweeps.md).", run)
+    s.add_argument("sweep", metavar="SWEEP", help="sweep TOML file")
+    s.add_argument("--out", metavar="DIR", help="store folder (default runs/sweeps/<sweep file stem>)")
+    s.add_argument("--workers", type=POSITIVE_INT, metavar="N",
+                   help="local worker processes, one run each at a time (default: one per core)")
+    s.add_argument("--scheduler", metavar="ADDRESS", help="submit to a running Dask scheduler, tcp://HOST:PORT")
+    s.add_argument("--resume", action="store_true", help="run only the rows the store is missing")
+    s.add_argument("--force", action="store_true", help="replace the store (only once the new sweep is complete)")
+    progress_flag(s)
+
+    s = add_command(subparsers, "sweep-report", "statistics, report.json/.csv and pictures of a sweep store",
+                    "Print the paired statistics of a sweep store and write DIR/report.json, report.csv and PNGs.", run)
+    s.add_argument("dir", metavar="DIR", help="a store written by sweep")
+
+
+def run(args: argparse.Namespace) -> int:
+    return cmd_sweep(args) if args.command == "sweep" else cmd_sweep_report(args)
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from ..sweep.engine import execute
+    from ..sweep.spec import load_sweep
+    from ..sweep.store import open_store
+
+    if args.workers is not None and args.scheduler:
+        raise UserError("--workers: not with --scheduler (the running cluster has its own workers)")
+    sweep = load_sweep(args.sweep)  # every point validated before anything runs
+    out = Path(args.out) if args.out else Path("runs") / "sweeps" / Path(args.sweep).stem
+    store = open_store(out, sweep, resume=args.resume, force=args.force)
+    try:
+        execute(sweep, store, workers=args.workers, scheduler=args.scheduler, progress=not args.no_progress)
+    except UserError:
+        store.discard_if_empty()  # e.g. no scheduler at --scheduler: leave no empty store behind
+        raise
+    except KeyboardInterrupt:
+        where = store.close()
+        print(f"interrupted: {len(store.done)} of {store.manifest['rows_expected']} rows kept in {where} "
+              f"(--resume{' --force' if where != out else ''} continues)", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    from ..sweep.report import print_report
+
+    print_report(store.close())
+    return 0
+
+
+def cmd_sweep_report(args: argparse.Namespace) -> int:
+    from ..sweep.report import print_report
+
+    print_report(Path(args.dir))
+    return 0
+

@@ -1,0 +1,37 @@
+"""``pantilt-mj validate``: scenario files checked (schema, overrides, events) without running them."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from ..errors import UserError
+from .common import EXIT_USAGE, SCENARIO_HELP, add_command, load
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    s = add_command(subparsers, "validate", "check scenario files without running them",
+                    "Check scenario files (schema, plant overrides, events over the whole run) without running "
+                    "them; every file is checked and each error reported; exit 2 if any fails.", run)
+    s.add_argument("files", nargs="+", metavar="SCENARIO", help=SCENARIO_HELP)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..runner import build_loop
+
+    failed = 0
+    for p in args.files:
+        try:
+            sc = load(p)
+            for v in sc.variants:
+                build_loop(sc, v)  # builds plant, observer and law, and compiles the events over the whole run
+        except UserError as exc:  # report every bad file, not just the first
+            print(f"error: {exc}", file=sys.stderr)
+            failed += 1
+            continue
+        n = len(sc.events)
+        print(f"{p}: ok ({', '.join(sc.variants)}" + (f"; {n} event{'s' * (n != 1)}" if n else "") + ")")
+    if failed and len(args.files) > 1:
+        print(f"{failed} of {len(args.files)} files do not validate", file=sys.stderr)
+    return EXIT_USAGE if failed else 0
+
