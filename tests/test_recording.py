@@ -25,7 +25,7 @@ from pantilt_mj.output.recording import (
     GraphicsUnavailable,
     HeadlessViewer,
     Recorder,
-    _rerun_executable,
+    rerun_executable,
     geom_archetypes,
     screenshot,
     write_recording,
@@ -139,7 +139,7 @@ def blueprint_views(path: Path) -> dict[str, dict]:
 
 def verify(path: Path) -> None:
     """Rerun's own integrity check (``rerun rrd verify``) and the footer's manifest."""
-    res = subprocess.run([_rerun_executable(), "rrd", "verify", str(path)], capture_output=True, text=True, timeout=60)
+    res = subprocess.run([rerun_executable(), "rrd", "verify", str(path)], capture_output=True, text=True, timeout=60)
     assert res.returncode == 0, res.stdout + res.stderr
     RrdReader(path).store()  # needs the footer written on finalisation
 

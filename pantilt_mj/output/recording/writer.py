@@ -1,0 +1,591 @@
+"""Writing a recording: :class:`Recorder` (chunked, possibly live, renamed into place on close) and
+:func:`write_recording` (a finished record in one call).
+"""
+
+from __future__ import annotations
+
+import atexit
+import os
+import subprocess
+import tempfile
+import time
+import uuid
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from types import TracebackType
+from typing import Any
+
+import mujoco
+import numpy as np
+import rerun as rr
+
+from ... import __version__
+from ...errors import UserError
+from ...sim.record import Record
+from ..files import room_problem
+from .blueprint import PANELS, TIMELINE, line_color, make_blueprint, series_path
+from .geometry import GHOST_INFLATE, GHOST_RGBA, Kinematics, body_paths, entity_part, geom_archetypes, quat_xyzw
+from .viewer import rerun_executable, timelines
+
+
+APPLICATION_ID = "pantilt_mj"
+DEFAULT_DISPLAY_RATE = 50.0  # Hz, body transforms of the 3D view
+DEFAULT_SERIES_RATE = 250.0  # Hz, the decimated panels
+DEFAULT_CHUNK_SECONDS = 2.0  # s of simulated time per send_columns chunk
+# A floor under a recording's size, for the room check before writing: about half of what
+# the paper run measures (600 kB of model, blueprint and static data, 215 kB per simulated
+# second and root at the default rates).
+MIN_STATIC_BYTES, MIN_BYTES_PER_SECOND = 300_000, 100_000
+
+
+def min_recording_bytes(roots: int, duration: float | None) -> int:
+    """A lower bound on the size of a recording of ``roots`` runs of ``duration`` s each [bytes]."""
+    return int(MIN_STATIC_BYTES + roots * MIN_BYTES_PER_SECOND * (duration or 0.0))
+
+
+LIVE_FLUSH_INTERVAL = 0.25  # s of wall time between flushes while a viewer is attached
+
+Event = tuple[float, float | None, str]
+
+
+# --------------------------------------------------------------------------------------
+# Properties
+# --------------------------------------------------------------------------------------
+
+
+def _git_commit() -> str | None:
+    """``git rev-parse HEAD`` of the repository holding this package (+ ``-dirty``), or None."""
+    repo = Path(__file__).resolve().parents[3]
+    try:
+        head = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=repo, capture_output=True, text=True, timeout=5, check=True
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"], cwd=repo, capture_output=True, text=True,
+            timeout=5,
+        ).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return f"{head}-dirty" if dirty else head or None
+
+
+def _flatten(d: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested dict -> ``{'a.b.c': value}`` with values Rerun can store (str, numbers, arrays)."""
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        key = f"{prefix}.{k}" if prefix else str(k)
+        if isinstance(v, Mapping):
+            out.update(_flatten(v, key))
+        elif v is None:
+            continue
+        elif isinstance(v, (str, bool, int, float, np.number, np.bool_)):
+            out[key] = v.item() if isinstance(v, (np.number, np.bool_)) else v
+        elif isinstance(v, Path):
+            out[key] = str(v)
+        else:
+            arr = np.asarray(v)
+            if arr.dtype.kind in "biuf":
+                out[key] = arr.astype(float).ravel()
+            else:
+                out[key] = [str(x) for x in np.atleast_1d(arr).ravel()]
+    return out
+
+
+def _any_values(values: Mapping[str, Any]) -> rr.AnyValues:
+    return rr.AnyValues(**{k: (v if isinstance(v, (list, np.ndarray)) else [v]) for k, v in values.items()})
+
+
+# --------------------------------------------------------------------------------------
+# Paths
+# --------------------------------------------------------------------------------------
+
+
+def _prepare_path(path: str | Path, force: bool) -> tuple[Path, Path]:
+    """Check the output path and create the temporary file next to it.
+
+    Returns ``(final, temporary)``. Raises :class:`UserError` (one line) for an existing
+    file without ``force``, a path that is a directory, or a directory that cannot be
+    created or written.
+    """
+    final = Path(path)
+    if final.suffix != ".rrd":
+        raise UserError(f"{final}: a recording must end in .rrd")
+    if final.is_dir():
+        raise UserError(f"{final}: is a directory")
+    if final.exists() and not force:
+        raise UserError(f"{final}: exists (use --force to overwrite)")
+    parent = final.parent
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=parent, prefix=f".{final.name}.", suffix=".partial")
+        os.close(fd)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp's 0600 would survive the rename
+    except OSError as exc:
+        raise UserError(f"{final}: cannot write to {parent}: {exc.strerror or exc}") from None
+    return final, Path(tmp)
+
+
+# --------------------------------------------------------------------------------------
+# The recorder
+# --------------------------------------------------------------------------------------
+
+
+@dataclass
+class _RootState:
+    """Per-root logging state: the pending rows and the decimation buckets."""
+
+    index: int
+    pending: tuple[Record, int, int] | None = None
+    series_bucket: float = -np.inf
+    display_bucket: float = -np.inf
+    rows_logged: int = 0
+    last_t: float | None = None
+
+
+def _time_column(t: np.ndarray) -> list[rr.TimeColumn]:
+    """The ``sim_time`` index of seconds ``t``, rounded (not truncated) to nanoseconds."""
+    return [rr.TimeColumn(TIMELINE, duration=np.round(np.asarray(t, dtype=float) * 1e9).astype("timedelta64[ns]"))]
+
+
+def _decimate(t: np.ndarray, rate: float | None, last_bucket: float) -> tuple[np.ndarray, float]:
+    """Mask of the first row of each ``1/rate`` time bucket, continuing across chunks."""
+    if rate is None or len(t) == 0:
+        return np.ones(len(t), dtype=bool), last_bucket
+    b = np.floor(t * rate + 1e-6)
+    prev = np.concatenate([[last_bucket], b[:-1]])
+    return b > prev, float(max(last_bucket, b[-1]))
+
+
+class Recorder:
+    """Write one or more runs' records to an ``.rrd`` file, in chunks, possibly live.
+
+    Parameters
+    ----------
+    path:
+        Final ``.rrd`` path. Written under a temporary name next to it and renamed by
+        :meth:`finish` / :meth:`close` (also on exceptions and KeyboardInterrupt).
+    model:
+        The compiled MjModel of the run (geoms, bodies, joints for the 3D view).
+    roots:
+        Entity roots, one per record: ``["run"]``, or e.g. ``["afb", "no_afb"]`` for a
+        compare. All share the ``sim_time`` timeline.
+    meta:
+        Recording properties: ``scenario`` (name), ``scenario_file`` (path),
+        ``scenario_text`` (the file's text), ``variant``, ``seed``, and any further
+        scalar/string entries. The package version and git commit are added.
+    true_params:
+        True plant values for the reference lines: ``"J"`` [kg·m²] and ``"Fs"`` [N·m],
+        each shape (n,). Missing keys draw no reference line.
+    display_rate:
+        Rate [Hz] of the 3D body transforms (≥ 30 Hz recommended; default 50 Hz).
+    series_rate:
+        Rate [Hz] of the decimated panels (all but error and torque, which are logged
+        at the record's rate); ``None`` logs every panel at full rate.
+    spawn:
+        Also spawn a Rerun viewer and stream to it (never by default: headless).
+    connect:
+        Also stream to a running viewer at this gRPC URL, e.g.
+        ``rerun+http://127.0.0.1:9876/proxy``.
+    force:
+        Overwrite an existing file at ``path`` (when the recorder closes).
+    target:
+        The final path when the caller stages the file: ``path`` is then written as is
+        and left for the caller to rename (:class:`pantilt_mj.output.files.Outputs`); errors
+        name ``target``; ``force`` is ignored.
+    chunk_seconds:
+        Simulated seconds buffered per ``send_columns`` chunk (bigger: smaller file).
+    duration:
+        The run's planned length [s]: the plots' time axis spans [0, duration] (None: the
+        data's extent as the viewer chooses it).
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        model: mujoco.MjModel,
+        *,
+        roots: Sequence[str] = ("run",),
+        meta: Mapping[str, Any] | None = None,
+        true_params: Mapping[str, np.ndarray] | None = None,
+        display_rate: float = DEFAULT_DISPLAY_RATE,
+        series_rate: float | None = DEFAULT_SERIES_RATE,
+        spawn: bool = False,
+        connect: str | None = None,
+        force: bool = False,
+        chunk_seconds: float = DEFAULT_CHUNK_SECONDS,
+        target: str | Path | None = None,
+        duration: float | None = None,
+    ) -> None:
+        roots = list(roots)
+        if not roots or len(set(roots)) != len(roots):
+            raise ValueError(f"roots: need distinct names, got {roots!r}")
+        for r in roots:
+            if not r or "/" in r or r != entity_part(r):
+                raise ValueError(f"root {r!r}: must be a plain entity name (letters, digits, _ or -)")
+        if not display_rate > 0 or (series_rate is not None and not series_rate > 0):
+            raise ValueError("display_rate and series_rate must be positive")
+        self.model = model
+        self.roots = roots
+        self.display_rate = float(display_rate)
+        self.series_rate = None if series_rate is None else float(series_rate)
+        self.chunk_seconds = float(chunk_seconds)
+        self.true_params = {k: np.asarray(v, dtype=float) for k, v in (true_params or {}).items()}
+        self._kin = Kinematics(model)
+        self._joints = self._kin.joint_names
+        self._paths = body_paths(model)
+        self._state = {r: _RootState(i) for i, r in enumerate(roots)}
+        self._closed = False
+        self._live = bool(spawn or connect)
+        self._last_flush_wall = time.monotonic()
+        self._direct = target is not None
+        self._target = Path(target) if target is not None else Path(path)
+        self.path, self._tmp = (Path(path), Path(path)) if self._direct else _prepare_path(path, force)
+        # rerun-sdk's file sink can hang in set_sinks when its first write fails, so a file size
+        # limit or a disk that cannot hold even a short recording is refused here, in one line
+        room = room_problem(self._tmp.parent, min_recording_bytes(len(roots), duration))
+        if room:
+            self._abandon()
+            raise UserError(f"{self._target}: cannot write the recording ({room}); nothing was replaced")
+        try:
+            self._rec = rr.RecordingStream(APPLICATION_ID, recording_id=uuid.uuid4())
+            sinks: list[Any] = [rr.FileSink(str(self._tmp))]
+            urls: list[str] = []
+            if spawn:
+                port = 9876
+                rr.spawn(port=port, connect=False, executable_path=rerun_executable(), recording=self._rec)
+                urls.append(f"rerun+http://127.0.0.1:{port}/proxy")
+            if connect and connect not in urls:
+                urls.append(connect)
+            sinks += [rr.GrpcSink(u) for u in urls]
+            self._rec.set_sinks(*sinks, default_blueprint=make_blueprint(roots, self._joints, model, duration))
+            self._send_meta(dict(meta or {}))
+            for r in roots:
+                self._send_static(r)
+        except BaseException:
+            self._abandon()
+            raise
+        atexit.register(self._atexit)
+
+    @property
+    def recording_id(self) -> str:
+        """The Rerun recording id (a UUID) of this recording."""
+        return self._rec.get_recording_id()
+
+    # -- context manager -------------------------------------------------------------
+
+    def __enter__(self) -> Recorder:
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        if exc_type is None:
+            self.finish(None)
+        else:
+            status = "interrupted" if issubclass(exc_type, KeyboardInterrupt) else f"failed: {exc_type.__name__}: {exc}"
+            self.close(status=status)
+
+    # -- public API --------------------------------------------------------------------
+
+    def log_chunk(self, root: str, record: Record, start: int, stop: int) -> None:
+        """Log rows ``start:stop`` of ``record`` under ``/<root>``.
+
+        Rows are buffered and sent in chunks of ``chunk_seconds`` of simulated time
+        (and at least every 0.25 s of wall time while a viewer is attached). Rows passed
+        here must not change afterwards. Consecutive calls normally pass adjacent ranges
+        of the same record; anything else first sends what is pending.
+        """
+        self._check_open()
+        st = self._root(root)
+        if not 0 <= start <= stop <= record.size:
+            raise ValueError(f"rows {start}:{stop} outside the record's {record.size} filled rows")
+        if start == stop:
+            return
+        if record.n != len(self._joints):
+            raise ValueError(f"record has {record.n} joints, the model {len(self._joints)} ({', '.join(self._joints)})")
+        if st.pending is not None:
+            rec0, s0, e0 = st.pending
+            if rec0 is record and e0 == start:
+                st.pending = (record, s0, stop)
+            else:
+                self._flush(root)
+                st.pending = (record, start, stop)
+        else:
+            st.pending = (record, start, stop)
+        rec0, s0, e0 = st.pending
+        span = rec0.data[e0 - 1, 0] - rec0.data[s0, 0]
+        now = time.monotonic()
+        if span >= self.chunk_seconds or (self._live and now - self._last_flush_wall >= LIVE_FLUSH_INTERVAL):
+            self._flush(root)
+
+    def log_events(self, root: str, events: Iterable[Event]) -> None:
+        """Log events ``(t_start [s], t_end [s] or None, label)`` under ``/<root>/events``.
+
+        Each becomes a text-log entry at ``t_start`` (and one at ``t_end``) and a marker
+        at 0 on the root's error plots.
+        """
+        self._check_open()
+        self._root(root)
+        times: list[float] = []
+        texts: list[str] = []
+        for t0, t1, label in events:
+            times.append(float(t0))
+            texts.append(f"{label}" if t1 is None else f"{label} (start, until {float(t1):g} s)")
+            if t1 is not None:
+                times.append(float(t1))
+                texts.append(f"{label} (end)")
+        if not times:
+            return
+        order = np.argsort(times, kind="stable")
+        t = np.asarray(times)[order]
+        idx = _time_column(t)
+        self._rec.send_columns(
+            f"/{root}/events", indexes=idx, columns=rr.TextLog.columns(text=[texts[i] for i in order])
+        )
+        for joint in self._joints:
+            self._rec.send_columns(
+                series_path(root, "error_deg", joint, "events"),
+                indexes=idx,
+                columns=rr.Scalars.columns(scalars=np.zeros(len(t))),
+            )
+
+    def finish(self, metrics: Mapping[str, Any] | None = None) -> Path:
+        """Log ``metrics`` as a recording property, finalise and rename the file; return its path."""
+        if self._closed:
+            return self.path
+        if metrics:
+            try:
+                self._rec.send_property("metrics", _any_values(_flatten(metrics)))
+            except BaseException:
+                self.close(status="failed while logging metrics")
+                raise
+        self.close(status="complete")
+        return self.path
+
+    def close(self, status: str = "closed") -> None:
+        """Send what is pending, finalise the file and rename it to the final path.
+
+        Safe to call more than once and on any exit path; ``status`` is stored as the
+        ``status`` recording property (``complete``, ``interrupted``, ``failed: ...``).
+        """
+        if self._closed:
+            return
+        self._closed = True
+        atexit.unregister(self._atexit)
+        try:
+            for r in self.roots:
+                try:
+                    self._flush(r)
+                except Exception:  # noqa: BLE001 - keep what was logged; the file must still close
+                    status = f"{status}; last rows not logged"
+            self._rec.send_property("status", _any_values({"status": status}))
+        finally:
+            try:
+                self._rec.flush()
+            except RuntimeError as exc:  # the file writer stopped: a full disk or a file size limit
+                self._rec.disconnect()
+                if not self._direct:
+                    self._tmp.unlink(missing_ok=True)
+                raise UserError(f"{self._target}: cannot write the recording ({exc}: disk full or file size "
+                                "limit?); nothing was replaced") from None
+            self._rec.disconnect()
+            try:  # rerun's file writer can stop at a full disk or a size limit without saying so
+                timelines(self._tmp)  # whole, even if a run interrupted at its start logged no data
+            except UserError as exc:
+                if not self._direct:
+                    self._tmp.unlink(missing_ok=True)
+                raise UserError(f"{self._target}: cannot write the recording (the file came out incomplete: "
+                                f"disk full or file size limit?); nothing was replaced") from exc
+            if not self._direct:
+                os.replace(self._tmp, self.path)
+
+    # -- internals ---------------------------------------------------------------------
+
+    def _atexit(self) -> None:
+        try:
+            self.close(status="interrupted (process exit)")
+        except Exception:  # noqa: BLE001 - best effort at interpreter exit
+            pass
+
+    def _abandon(self) -> None:
+        """Construction failed: drop the temporary file, leave the final path untouched."""
+        self._closed = True
+        try:
+            rec = getattr(self, "_rec", None)
+            if rec is not None:
+                rec.disconnect()
+        finally:
+            if not self._direct:
+                self._tmp.unlink(missing_ok=True)
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise RuntimeError(f"{self.path}: recorder already closed")
+
+    def _root(self, root: str) -> _RootState:
+        try:
+            return self._state[root]
+        except KeyError:
+            raise ValueError(f"root {root!r}: not one of {self.roots}") from None
+
+    def _send_meta(self, meta: dict[str, Any]) -> None:
+        scenario = meta.get("scenario") or "run"
+        variant = meta.get("variant")
+        self._rec.send_recording_name(f"{scenario} ({variant})" if variant else str(scenario))
+        props = {k: v for k, v in meta.items() if k != "scenario_text"}
+        props.update(
+            package_version=__version__,
+            git_commit=_git_commit() or "unknown",
+            roots=",".join(self.roots),
+            display_rate_hz=self.display_rate,
+            series_rate_hz=self.series_rate if self.series_rate is not None else 0.0,
+        )
+        self._rec.send_property("run", _any_values(_flatten(props)))
+        if meta.get("scenario_text") is not None:
+            self._rec.send_property(
+                "scenario_file",
+                _any_values({"path": str(meta.get("scenario_file", "")), "text": str(meta["scenario_text"])}),
+            )
+
+    def _send_static(self, root: str) -> None:
+        """Geometry, ghost, axes and series styling of one root (static)."""
+        rec, st = self._rec, self._state[root]
+        world = f"/{root}/world"
+        rec.log(world, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        rec.log(f"{world}/axes", rr.TransformAxes3D(0.5), static=True)
+        paths = self._paths
+        for body, name, archetypes in geom_archetypes(self.model):
+            base = f"{world}/{paths[body]}" if paths[body] else world
+            for a in archetypes:
+                rec.log(f"{base}/{name}", a, static=True)
+        for body, name, archetypes in geom_archetypes(self.model, rgba=GHOST_RGBA, inflate=GHOST_INFLATE):
+            if body == 0:
+                continue
+            for a in archetypes:
+                rec.log(f"{world}/ghost/{paths[body]}/{name}", a, static=True)
+        multi = len(self.roots) > 1
+        for panel in PANELS:
+            for joint in self._joints:
+                for li, line in enumerate(panel.lines):
+                    # short legends (the view's title names the quantity and the joint): a compare's
+                    # legend is the variants, one line each
+                    label = (root if len(panel.lines) == 1 else f"{root}: {line.label}") if multi else line.label
+                    rec.log(
+                        series_path(root, panel.key, joint, line.leaf),
+                        rr.SeriesLines(
+                            names=[label],
+                            colors=[line_color(st.index, li)],
+                            widths=[1.0 if line.reference else 1.5],
+                        ),
+                        static=True,
+                    )
+            if panel.key == "error_deg":
+                for joint in self._joints:
+                    rec.log(
+                        series_path(root, panel.key, joint, "events"),
+                        rr.SeriesPoints(
+                            names=[f"{root}: events" if multi else "events"],
+                            colors=[[220, 40, 40, 255]],
+                            markers=["up"],
+                            marker_sizes=[6.0],
+                        ),
+                        static=True,
+                    )
+
+    def _flush(self, root: str) -> None:
+        st = self._state[root]
+        if st.pending is None:
+            return
+        record, start, stop = st.pending
+        st.pending = None
+        self._last_flush_wall = time.monotonic()
+        t = record.t[start:stop]
+        fields = {name: record[name][start:stop] for name in
+                  ("q", "qd", "qdd", "y", "qd_hat", "qdd_hat", "q_des", "r_h", "tau", "theta_hat", "J_hat",
+                   "Fs_hat", "tau_dist")}
+        fields["t"] = t
+        series_mask, st.series_bucket = _decimate(t, self.series_rate, st.series_bucket)
+        display_mask, st.display_bucket = _decimate(t, self.display_rate, st.display_bucket)
+        send = self._rec.send_columns
+        full_idx = _time_column(t)
+        dec_t = t[series_mask]
+        dec_idx = _time_column(dec_t)
+        ref_t = np.array([t[0], t[-1]])
+        ref_idx = _time_column(ref_t)
+        dec_fields = {k: v[series_mask] for k, v in fields.items()}
+        ref_fields = {k: v[[0, -1]] for k, v in fields.items()}
+        for panel in PANELS:
+            for line in panel.lines:
+                if line.reference:
+                    vals, idx = line.values(ref_fields, self.true_params), ref_idx
+                elif panel.full_rate:
+                    vals, idx = line.values(fields, self.true_params), full_idx
+                else:
+                    if len(dec_t) == 0:
+                        continue
+                    vals, idx = line.values(dec_fields, self.true_params), dec_idx
+                if vals is None:
+                    continue
+                for j, joint in enumerate(self._joints):
+                    send(
+                        series_path(root, panel.key, joint, line.leaf),
+                        indexes=idx,
+                        columns=rr.Scalars.columns(scalars=np.ascontiguousarray(vals[:, j], dtype=float)),
+                    )
+        if display_mask.any():
+            self._send_poses(root, t[display_mask], fields["q"][display_mask], fields["q_des"][display_mask])
+        st.rows_logged += stop - start
+        st.last_t = float(t[-1])
+
+    def _send_poses(self, root: str, t: np.ndarray, q: np.ndarray, q_des: np.ndarray) -> None:
+        paths = self._paths
+        idx = _time_column(t)
+        for prefix, angles in ((f"/{root}/world", q), (f"/{root}/world/ghost", q_des)):
+            finite = np.where(np.isfinite(angles), angles, 0.0)
+            trans, quat = self._kin.relative_poses(finite)
+            for b in range(1, self.model.nbody):
+                self._rec.send_columns(
+                    f"{prefix}/{paths[b]}",
+                    indexes=idx,
+                    columns=rr.Transform3D.columns(translation=trans[:, b], quaternion=quat_xyzw(quat[:, b])),
+                )
+
+
+def write_recording(
+    path: str | Path,
+    model: mujoco.MjModel,
+    records: Mapping[str, Record],
+    *,
+    meta: Mapping[str, Any] | None = None,
+    true_params: Mapping[str, np.ndarray] | None = None,
+    events: Mapping[str, Iterable[Event]] | None = None,
+    metrics: Mapping[str, Any] | None = None,
+    display_rate: float = DEFAULT_DISPLAY_RATE,
+    series_rate: float | None = DEFAULT_SERIES_RATE,
+    spawn: bool = False,
+    connect: str | None = None,
+    force: bool = False,
+    chunk_seconds: float = DEFAULT_CHUNK_SECONDS,
+) -> Path:
+    """Write whole records (``{root: record}``) with their events and metrics; return the path."""
+    with Recorder(
+        path,
+        model,
+        roots=list(records),
+        meta=meta,
+        true_params=true_params,
+        display_rate=display_rate,
+        series_rate=series_rate,
+        spawn=spawn,
+        connect=connect,
+        force=force,
+        chunk_seconds=chunk_seconds,
+    ) as rec:
+        for root, record in records.items():
+            rec.log_chunk(root, record, 0, record.size)
+            if events and root in events:
+                rec.log_events(root, events[root])
+        return rec.finish(metrics)
