@@ -1,10 +1,11 @@
 """The README's shell commands, in the order written, as a new user types them on a fresh clone.
 
-Each ```bash block's lines run in a scratch folder holding a copy of scenarios/ (so runs/ and
-docs/screenshot.png land there, not in the checkout), with `.venv/bin/` rewritten to the Python
-running the tests. The install steps and the test line itself are left out (CI makes the
-fresh venv, and the test line is what runs this test). Durations are as written: this test is
-slow (`pytest -m "not slow"` skips it).
+Each ```bash block's lines run in a scratch folder holding a copy of scenarios/ (so runs/ lands
+there, not in the checkout), with `.venv/bin/` rewritten to the Python running the tests and
+that Python's bin folder first on PATH (what `. .venv/bin/activate` does). The install steps,
+the activation line and the test line itself are left out (CI makes the fresh venv, and the test
+line is what runs this test). Durations are as written: this test is slow (`pytest -m "not slow"`
+skips it).
 """
 
 from __future__ import annotations
@@ -28,7 +29,8 @@ def readme_commands() -> list[str]:
     for block in re.findall(r"```bash\n(.*?)```", text, re.S):
         for line in block.splitlines():
             steps = [s.strip() for s in line.split("&&") if s.strip()]
-            steps = [s for s in steps if not s.startswith(("python3 -m venv", ".venv/bin/pip ")) and "pytest" not in s]
+            steps = [s for s in steps if not s.startswith(("python3 -m venv", ".venv/bin/pip ", ". .venv/bin/activate"))
+                     and "pytest" not in s]
             if steps:
                 out.append(" && ".join(s.replace(".venv/bin/", f"{BIN}/") for s in steps))
     return out
@@ -37,6 +39,7 @@ def readme_commands() -> list[str]:
 def test_the_readme_has_its_commands_in_order():
     cmds = readme_commands()
     kinds = [c.split()[1] if len(c.split()) > 1 else c for c in cmds]
+    assert all(c.split()[0].endswith("pantilt-mj") for c in cmds), cmds
     assert kinds == ["compare", "compare", "run", "view", "screenshot"], cmds
     assert "--out runs/library" in cmds[1]  # the robustness line does not collide with the quickstart's runs/paper
 
@@ -45,7 +48,7 @@ def test_the_readme_has_its_commands_in_order():
 def test_the_readmes_commands_work_in_the_order_written(tmp_path):
     shutil.copytree(ROOT / "scenarios", tmp_path / "scenarios")
     (tmp_path / "docs").mkdir()
-    env = dict(os.environ)
+    env = {**os.environ, "PATH": f"{BIN}{os.pathsep}{os.environ.get('PATH', '')}"}
     for cmd in readme_commands():
         p = subprocess.run(cmd, shell=True, cwd=tmp_path, capture_output=True, text=True, env=env, timeout=900)
         if " view " in cmd and p.returncode == 2:
@@ -58,4 +61,4 @@ def test_the_readmes_commands_work_in_the_order_written(tmp_path):
         assert "Traceback" not in p.stderr
     assert (tmp_path / "runs" / "paper" / "compare.json").is_file()
     assert (tmp_path / "runs" / "library" / "robustness.csv").is_file()
-    assert (tmp_path / "runs" / "paper" / "afb_desired" / "run.rrd").is_file()
+    assert (tmp_path / "runs" / "single" / "paper" / "afb_desired" / "run.rrd").is_file()

@@ -1,0 +1,216 @@
+"""Regenerate every figure README.md and docs/ quote, from the commands that produce them.
+
+A quoted block stands between two markers in a Markdown file::
+
+    <!-- build:NAME -->
+    ... generated text: never edit by hand ...
+    <!-- /build:NAME -->
+
+and ``BLOCKS`` below says, for each NAME, the command that produces it. Usage (from the checkout,
+with the project installed)::
+
+    python docs/build.py                 # rerun every block's command, rewrite the blocks in place
+    python docs/build.py --check         # rerun and compare without writing; exit 1 on any mismatch
+    python docs/build.py --only a,b      # just those blocks
+    python docs/build.py --light         # only the blocks whose command takes seconds (what CI checks)
+    python docs/build.py --list          # every block: name, files, whether it is light, its command
+
+Each block's command runs in a fresh temporary folder (``--out`` and recordings go there), so a build
+never touches ``runs/``. A marker without an entry here, or an entry whose marker is missing, is an error:
+a quoted figure always has a command behind it. Exit codes: 0 ok, 1 ``--check`` found a difference,
+2 bad usage or a command that failed.
+"""
+from __future__ import annotations
+
+import argparse
+import difflib
+import os
+import re
+import subprocess
+import sys
+import tempfile
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+DOC_FILES = ("README.md", "docs/*.md", "models/README.md")
+MARK = re.compile(r"<!-- build:(?P<name>[\w.-]+) -->\n(?P<body>.*?)<!-- /build:(?P=name) -->", re.S)
+
+
+@dataclass(frozen=True)
+class Block:
+    """One generated block: ``argv`` is a ``pantilt-mj`` command line (run as ``python -m pantilt_mj.cli``;
+    ``{tmp}`` stands for the command's own temporary folder) or, when ``python`` is set, a Python snippet
+    run with ``python -c``; ``select`` keeps part of stdout (lines between two regexes, both kept);
+    ``post`` turns the output (and what the command wrote in its folder) into the block's text; ``fence``:
+    wrap the text in a plain code fence; ``light``: takes seconds, so CI's docs check reruns it."""
+
+    argv: tuple[str, ...] = ()
+    python: str = ""
+    select: tuple[str, str] | None = None
+    fence: bool = True
+    light: bool = False
+    post: Callable[[str, Path], str] | None = None  # (stdout, the command's folder) -> the block's text
+
+    def command(self) -> list[str]:
+        if self.python:
+            return [sys.executable, "-c", self.python]
+        return [sys.executable, "-m", "pantilt_mj.cli", *self.argv]
+
+    def shown(self) -> str:
+        return "python -c '…'" if self.python else "pantilt-mj " + " ".join(self.argv)
+
+
+def _between(text: str, start: str, stop: str) -> str:
+    lines = text.splitlines()
+    i = next((k for k, ln in enumerate(lines) if re.search(start, ln)), None)
+    if i is None:
+        raise BuildError(f"no line matches {start!r} in the command's output")
+    j = next((k for k in range(i, len(lines)) if re.search(stop, lines[k])), None)
+    if j is None:
+        raise BuildError(f"no line matches {stop!r} after {start!r} in the command's output")
+    return "\n".join(lines[i:j + 1])
+
+
+class BuildError(Exception):
+    """A block that cannot be built: its command failed or its output lacks what the block selects."""
+
+
+def _ratio_table(rows: list[tuple[str, str]], scenario: str) -> Callable[[str, Path], str]:
+    """A Markdown table of the named variants' ratios over the baseline, read from ``compare.json``."""
+    def post(_stdout: str, tmp: Path) -> str:
+        import json
+
+        d = json.loads((tmp / scenario / "compare.json").read_text())
+        out = ["| variant | RMS e pan ÷ no-AFB | RMS e tilt ÷ no-AFB | RMS τ pan ÷ no-AFB |", "|---|---|---|---|"]
+        for key, what in rows:
+            r = d["ratios"].get(key) or {"pan": {"rms_e_deg": 1.0, "rms_tau": 1.0}, "tilt": {"rms_e_deg": 1.0}}
+            out.append(f"| {what} | {r['pan']['rms_e_deg']:.2f} | {r['tilt']['rms_e_deg']:.2f} "
+                       f"| {r['pan']['rms_tau']:.2f} |")
+        return "\n".join(out)
+    return post
+
+
+#: every generated block in the docs; the README's and docs' markers name these
+BLOCKS: dict[str, Block] = {
+    "answer": Block(argv=("compare", "ablation", "--no-record", "--out", "{tmp}"), fence=False,
+                    post=_ratio_table([("no_afb", "no-AFB (the paper's comparison)"),
+                                       ("afb", "AFB as printed: W from the measured q̂̈"),
+                                       ("minus_meas", "AFB, desired-compensation reading W(q̇d, q̈d)"),
+                                       ("plus_ff", "no-AFB + the inertia feedforward Ĵ q̈d alone"),
+                                       ("plus_ff_meas", "no-AFB + feedforward from the measured q̂̈")],
+                                      "ablation")),
+    "estimators": Block(argv=("estimators",), light=True),
+    "plant": Block(argv=("plant",), light=True),
+    "paper-tables": Block(argv=("compare", "paper", "--no-record", "--out", "{tmp}"),
+                          select=(r"^Table 1\.", r"^estimates with AFB, W")),
+}
+
+
+def render(name: str, block: Block) -> str:
+    """Run the block's command and return the text that stands between its markers."""
+    with tempfile.TemporaryDirectory(prefix=f"docs-build-{name}-") as tmp:
+        argv = [a.replace("{tmp}", tmp) for a in block.command()]
+        env = {**os.environ, "COLUMNS": "100", "PYTHONHASHSEED": "0"}
+        p = subprocess.run(argv, capture_output=True, text=True, cwd=tmp, env=env)
+        if p.returncode != 0:
+            tail = (p.stderr.strip().splitlines() or ["(no output)"])[-1]
+            raise BuildError(f"{block.shown()} exited {p.returncode}: {tail}")
+        text = p.stdout.rstrip("\n")
+        if block.select:
+            text = _between(text, *block.select)
+        if block.post:
+            text = block.post(text, Path(tmp))
+    text = "\n".join(ln.rstrip() for ln in text.splitlines())
+    return f"```\n{text}\n```\n" if block.fence else text + "\n"
+
+
+def doc_files(root: Path) -> list[Path]:
+    return sorted({p for pat in DOC_FILES for p in root.glob(pat) if p.is_file()})
+
+
+def markers(root: Path) -> dict[str, list[Path]]:
+    """Every marked block name and the files it stands in."""
+    found: dict[str, list[Path]] = {}
+    for f in doc_files(root):
+        for m in MARK.finditer(f.read_text(encoding="utf-8")):
+            found.setdefault(m.group("name"), []).append(f)
+    return found
+
+
+def build(root: Path, names: list[str], check: bool) -> int:
+    """Render ``names`` and rewrite (or, with ``check``, compare) their blocks under ``root``; the exit code."""
+    texts: dict[str, str] = {}
+    for name in names:
+        print(f"build: {name}: {BLOCKS[name].shown()}", file=sys.stderr)
+        texts[name] = render(name, BLOCKS[name])
+    bad = 0
+    for f in doc_files(root):
+        old = f.read_text(encoding="utf-8")
+
+        def sub(m: re.Match[str]) -> str:
+            name = m.group("name")
+            body = texts.get(name, m.group("body"))
+            return f"<!-- build:{name} -->\n{body}<!-- /build:{name} -->"
+
+        new = MARK.sub(sub, old)
+        if new == old:
+            continue
+        rel = f.relative_to(root)
+        if check:
+            bad += 1
+            diff = difflib.unified_diff(old.splitlines(), new.splitlines(), f"{rel} (as committed)",
+                                        f"{rel} (as the commands print it now)", lineterm="", n=1)
+            print("\n".join(list(diff)[:60]))
+        else:
+            tmp = f.with_name(f".{f.name}.build-tmp")
+            tmp.write_text(new, encoding="utf-8")
+            os.replace(tmp, f)
+            print(f"build: rewrote {rel}", file=sys.stderr)
+    if check and bad:
+        print(f"build: {bad} file(s) quote figures that the commands no longer print; run python docs/build.py",
+              file=sys.stderr)
+        return 1
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--check", action="store_true", help="compare without writing; exit 1 on a mismatch")
+    ap.add_argument("--only", default="", help="comma-separated block names (default: all)")
+    ap.add_argument("--light", action="store_true", help="only the blocks whose command takes seconds")
+    ap.add_argument("--list", action="store_true", help="list the blocks and exit")
+    ap.add_argument("--root", type=Path, default=ROOT, help=argparse.SUPPRESS)  # tests: a copy of the docs
+    a = ap.parse_args(argv)
+    found = markers(a.root)
+    orphans = sorted(set(found) - set(BLOCKS))
+    missing = sorted(set(BLOCKS) - set(found))
+    if orphans or missing:
+        for n in orphans:
+            print(f"error: block {n!r} in {', '.join(str(p.relative_to(a.root)) for p in found[n])} has no "
+                  "command in docs/build.py BLOCKS", file=sys.stderr)
+        for n in missing:
+            print(f"error: BLOCKS[{n!r}] has no marker in the docs", file=sys.stderr)
+        return 2
+    if a.list:
+        for n, b in BLOCKS.items():
+            where = ", ".join(str(p.relative_to(a.root)) for p in found[n])
+            print(f"{n:24s} {'light' if b.light else 'heavy':5s} {where:28s} {b.shown()}")
+        return 0
+    names = [n for n in (a.only.split(",") if a.only else BLOCKS) if n]
+    unknown = [n for n in names if n not in BLOCKS]
+    if unknown:
+        print(f"error: --only: no block named {', '.join(unknown)} (python docs/build.py --list)", file=sys.stderr)
+        return 2
+    if a.light:
+        names = [n for n in names if BLOCKS[n].light]
+    try:
+        return build(a.root, names, a.check)
+    except BuildError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
