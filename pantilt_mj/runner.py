@@ -31,9 +31,13 @@ from .scenario.schema import Scenario, wrap
 from .trajectory import PaperTrajectory
 
 __all__ = ["VariantRun", "RunInterrupted", "build_loop", "run_variant", "finish_variant", "compare_summary",
-           "attribution", "evaluate_checks", "PAPER_TABLES", "ATTRIBUTION_CRITERIA"]
+           "attribution", "evaluate_checks", "PAPER_TABLES", "REPORT_CRITERIA", "ATTRIBUTION_CRITERIA"]
 
-# Tables 1-2 of the paper: (with AFB, without AFB) per axis and criterion.
+#: the criteria of every compare.json ratio, per axis (the rows of the paper's Tables 1-2)
+REPORT_CRITERIA = ("worst_e_deg", "rms_e_deg", "rms_tau")
+
+# Tables 1-2 of the paper: (with AFB, without AFB) per axis and criterion; in compare.json's "paper" only where
+# the scenario is the paper's experiment ([compare] paper_tables = true).
 PAPER_TABLES: dict[str, dict[str, tuple[float, float]]] = {
     "pan": {"worst_e_deg": (1.01, 1.94), "rms_e_deg": (0.22, 0.42), "rms_tau": (7.49, 7.47)},
     "tilt": {"worst_e_deg": (0.63, 1.24), "rms_e_deg": (0.10, 0.23), "rms_tau": (2.00, 1.80)},
@@ -225,33 +229,39 @@ def _ratio(a: float | None, b: float | None) -> float | None:
 
 
 def compare_summary(sc: Scenario, runs: dict[str, VariantRun], base: str | None = None) -> dict:
-    """compare.json: every variant's metrics, each variant's ratios to ``base``, and the paper's figures.
+    """compare.json: every variant's metrics, each variant's ratios to ``base`` and, for the paper's own
+    experiment (``[compare] paper_tables``), the paper's published figures.
 
     ``base``: default the scenario's ``compare.baseline``. ``ratios[variant][axis][criterion]`` = variant / base
-    (below 1: the variant does better).
+    (below 1: the variant does better), for every axis of the runs (``axes``) and each of ``criteria``
+    (REPORT_CRITERIA).
     """
     base = sc.compare.baseline if base is None else base
+    axes = list(next(iter(runs.values())).metrics["axes"]) if runs else []
     out: dict[str, object] = {
         "scenario": sc.name,
         "baseline": base,
+        "axes": axes,
+        "criteria": list(REPORT_CRITERIA),
         "variants": {k: {kk: vv for kk, vv in r.metrics.items() if kk != "timing"} for k, r in runs.items()},
-        "paper": {ax: {c: {"afb": a, "no_afb": b, "ratio": a / b} for c, (a, b) in crit.items()}
-                  for ax, crit in PAPER_TABLES.items()},
-        "ratios": {},
     }
+    if sc.compare.paper_tables:
+        out["paper"] = {ax: {c: {"afb": a, "no_afb": b, "ratio": a / b} for c, (a, b) in crit.items()}
+                        for ax, crit in PAPER_TABLES.items()}
+    out["ratios"] = {}
     if base in runs:
         for name, r in runs.items():
             if name == base:
                 continue
             per_axis = {}
-            for ax in PAPER_TABLES:
+            for ax in axes:
                 ra, rb = r.metrics["axes"][ax], runs[base].metrics["axes"][ax]
-                per_axis[ax] = {c: _ratio(ra[c], rb[c]) for c in PAPER_TABLES[ax]}
+                per_axis[ax] = {c: _ratio(ra[c], rb[c]) for c in REPORT_CRITERIA}
                 per_axis[ax]["last_period_rms_e_deg"] = _ratio(ra["last_period"]["rms_e_deg"],
                                                                rb["last_period"]["rms_e_deg"])
                 wa = r.metrics["from_first_event"]["axes"][ax]
                 wb = runs[base].metrics["from_first_event"]["axes"][ax]
-                per_axis[ax]["from_first_event"] = {c: _ratio(wa[c], wb[c]) for c in PAPER_TABLES[ax]}
+                per_axis[ax]["from_first_event"] = {c: _ratio(wa[c], wb[c]) for c in REPORT_CRITERIA}
             out["ratios"][name] = per_axis
     if sc.attribution is not None:
         out["attribution"] = attribution(sc, out)
@@ -278,7 +288,7 @@ def attribution(sc: Scenario, summary: dict) -> dict:
         if v is None or base is None or v["status"] != "completed" or base["status"] != "completed":
             return None
         return {ax: {c: _ratio(v["axes"][ax][c], base["axes"][ax][c]) for c in ATTRIBUTION_CRITERIA}
-                for ax in PAPER_TABLES}
+                for ax in summary["axes"]}
 
     def diff(a: dict | None, b: dict | None, ax: str) -> dict[str, float | None]:
         return {c: (None if a is None or b is None or a[ax][c] is None or b[ax][c] is None else a[ax][c] - b[ax][c])
@@ -291,7 +301,7 @@ def attribution(sc: Scenario, summary: dict) -> dict:
         r = {"added": ratios(st.added), "added_to": ratios(to), "removed": ratios(st.removed), "full": full}
         axes = {ax: {**{k: (None if v is None else v[ax]) for k, v in r.items()},
                      "delta_added": diff(r["added"], r["added_to"], ax),
-                     "delta_removed": diff(r["full"], r["removed"], ax)} for ax in PAPER_TABLES}
+                     "delta_removed": diff(r["full"], r["removed"], ax)} for ax in summary["axes"]}
         steps.append({"piece": st.piece, "added": st.added, "added_to": to, "removed": st.removed, "axes": axes})
     return {"base": at.base, "full": at.full, "criteria": list(ATTRIBUTION_CRITERIA), "steps": steps}
 

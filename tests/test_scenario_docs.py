@@ -1,15 +1,23 @@
 """scenarios/README.md is generated from the schema: the committed file must be the generator's output."""
 
+import dataclasses
+import re
 import subprocess
 import sys
 import typing
 from pathlib import Path
 
-from pydantic import BaseModel
+import pytest
+from pydantic import BaseModel, Field
+from pydantic_core import PydanticUndefined
 
-from pantilt_mj.sim import events
-from pantilt_mj.scenario.schema import Scenario
+from pantilt_mj.control.hybrid import LawConfig
+from pantilt_mj.scenario import schema
 from pantilt_mj.scenario.docs import render
+from pantilt_mj.scenario.schema import Scenario, format_default
+from pantilt_mj.sensing.encoder import EncoderConfig
+from pantilt_mj.sensing.observer import ObserverConfig
+from pantilt_mj.sim import events
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -68,3 +76,55 @@ def test_the_readmes_example_validates_and_uses_every_section(tmp_path, capsys):
                     "[[events]]", "[expect]", "[[expect.checks]]"):
         assert section in EXAMPLE
     assert render().index("## A complete example") < render().index("## The library")
+
+
+# -- documented defaults: each "(default X)" of a scenario key is the default its code uses ------------------------
+
+_DOCUMENTED = re.compile(r"(?:\(|; )default (?P<value>[^;:)]+)")
+_LITERAL = re.compile(r"[\w.+-]+(, [\w.+-]+)*")  # a value ("20, 14", "true", "0.01"), not a rule ("Kd·Gamma1")
+
+
+def _default_mismatches(section: type[BaseModel], config: type | None) -> list[str]:
+    """Each key of ``section`` whose documented literal default is not its default in the code: the dataclass
+    ``config``'s field of the same name when it has one (the key is None in the schema: the config decides),
+    else the schema's own default. A ``config`` field the section has with a value default must be documented."""
+    defaults = {} if config is None else {f.name: f.default for f in dataclasses.fields(config)}
+    bad = []
+    for name, f in section.model_fields.items():
+        m = _DOCUMENTED.search(f.description or "")
+        truth = defaults.get(name, f.default)
+        if truth in (None, PydanticUndefined):
+            continue  # the default is a rule ("Kd·Gamma1"), a path or "unbounded": nothing typed to compare
+        if m is None:
+            if name in defaults:
+                bad.append(f"{section.__name__}.{name}: no documented default (the code's: {format_default(truth)})")
+            continue
+        documented = m["value"].strip()
+        if _LITERAL.fullmatch(documented) and documented != format_default(truth):
+            bad.append(f"{section.__name__}.{name}: documented {documented}, the code's {format_default(truth)}")
+    return bad
+
+
+SECTIONS = [(schema.Simulation, None), (schema.Plant, None), (schema.Encoder, EncoderConfig),
+            (schema.Observer, ObserverConfig), (schema.Controller, LawConfig), (schema.Compare, None)]
+
+
+@pytest.mark.parametrize("section,config", SECTIONS, ids=[s.__name__ for s, _ in SECTIONS])
+def test_documented_defaults_are_the_codes(section, config):
+    assert _default_mismatches(section, config) == []
+
+
+def test_a_documented_default_that_differs_is_caught():
+    """The check can fail: a hand-typed wrong default, and a config default left undocumented."""
+    class Encoder(schema._Section):
+        counts_per_rev: int | None = Field(None, description="counts per revolution (default 4096)")
+        latency_samples: int | None = Field(None, description="delay, control ticks")
+        noise_counts: float | None = Field(None, description="std of the noise, counts (default 0)")
+
+    class Simulation(schema._Section):
+        seed: int = Field(3, description="seed (default 0)")
+
+    assert _default_mismatches(Encoder, EncoderConfig) == [
+        "Encoder.counts_per_rev: documented 4096, the code's 16384",
+        "Encoder.latency_samples: no documented default (the code's: 0)"]
+    assert _default_mismatches(Simulation, None) == ["Simulation.seed: documented 0, the code's 3"]

@@ -22,15 +22,21 @@ def write_json(path: Path, obj: object) -> None:
     atomic_write_json(path, obj)
 
 
+#: how the tables name compare.json's criteria (the paper's Tables 1-2 wording)
+CRITERION_TEXT = {"worst_e_deg": "Absolute worst case error (deg)", "rms_e_deg": "RMS position error (deg)",
+                  "rms_tau": "RMS control input (N·m)"}
+
+
 def format_tables(summary: dict, labels: dict[str, str]) -> str:
-    """Tables 1 and 2 in the paper's layout: our variants, then the paper's two columns, and ratios."""
+    """One table per axis in the layout of the paper's Tables 1-2: our variants, the summary's criteria, ratios,
+    and the paper's two columns where compare.json carries them (``paper``, the paper's own experiment)."""
     names = list(summary["variants"])
     # the paper's columns beside the paper's own variants only (the hybrid law, with or without AFB)
-    paper_cols = any(v.get("controller", "hybrid") == "hybrid" for v in summary["variants"].values())
-    crit = [("worst_e_deg", "Absolute worst case error (deg)"), ("rms_e_deg", "RMS position error (deg)"),
-            ("rms_tau", "RMS control input (N·m)")]
+    paper_cols = "paper" in summary and any(v.get("controller", "hybrid") == "hybrid"
+                                            for v in summary["variants"].values())
+    crit = [(c, CRITERION_TEXT.get(c, c)) for c in summary["criteria"]]
     lines = []
-    for num, ax in ((1, "pan"), (2, "tilt")):
+    for num, ax in enumerate(summary["axes"], start=1):
         lines.append(f"Table {num}. {ax.capitalize()} axis performance specification")
         heads = [f"ours: {labels.get(n, n)}" for n in names] + (["paper: with AFB", "paper: without AFB"]
                                                                  if paper_cols else [])
@@ -38,13 +44,14 @@ def format_tables(summary: dict, labels: dict[str, str]) -> str:
         lines.append(f"  {'criterion':<34}" + "".join(f"{h:>{w + 2}}" for h in heads))
         for key, text in crit:
             vals = [summary["variants"][n]["axes"][ax][key] for n in names]
-            p = summary["paper"][ax][key]
             cells = [("n/a" if v is None else f"{v:.3f}") for v in vals]
-            cells += [f"{p['afb']:.2f}", f"{p['no_afb']:.2f}"] if paper_cols else []
+            if paper_cols:
+                p = summary["paper"][ax][key]
+                cells += [f"{p['afb']:.2f}", f"{p['no_afb']:.2f}"]
             lines.append(f"  {text:<34}" + "".join(f"{c:>{w + 2}}" for c in cells))
         base = summary.get("baseline", "no_afb")
         # the paper's ratio beside a hybrid-law variant over the hybrid law's no-AFB reading only
-        paper_base = summary["variants"].get(base, {}).get("controller", "hybrid") == "hybrid"
+        paper_base = paper_cols and summary["variants"].get(base, {}).get("controller", "hybrid") == "hybrid"
         for n, per_axis in summary["ratios"].items():
             paper = paper_base and summary["variants"][n].get("controller", "hybrid") == "hybrid"
             parts = [f"{key} {'n/a' if per_axis[ax][key] is None else format(per_axis[ax][key], '.2f')}"

@@ -20,8 +20,8 @@ from pydantic.fields import FieldInfo
 from pydantic_core import PydanticUndefined
 
 from ..sim import events as ev
-from .schema import (Attribution, AttributionStep, Check, Controller, Encoder, Expect, Observer, Plant, Scenario,
-                       Simulation, Trajectory, Variant)
+from .schema import (Attribution, AttributionStep, Check, Compare, Controller, Encoder, Expect, Observer, Plant,
+                     Scenario, Simulation, Trajectory, Variant)
 
 __all__ = ["render", "main"]
 
@@ -260,6 +260,7 @@ def render() -> str:
             *_table(Variant), "",
             "## `[expect]`", "", _doc(Expect), "", *_table(Expect), "",
             "### `[[expect.checks]]`", "", _doc(Check), "", *_table(Check), "",
+            "## `[compare]`", "", _doc(Compare), "", *_table(Compare), "",
             "## `[attribution]`", "", _doc(Attribution), "", *_table(Attribution), "",
             "### `[[attribution.steps]]`", "", _doc(AttributionStep), "", *_table(AttributionStep), "",
             "## `[[events]]`", "",

@@ -20,10 +20,33 @@ from typing import Annotated, Literal, Union
 
 from pydantic import AliasChoices, BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from ..control.hybrid import LawConfig
 from ..errors import ScenarioError, UserError
+from ..sensing.encoder import EncoderConfig
+from ..sensing.observer import ObserverConfig
 from ..sim.events import EVENT_KINDS, Event, timeline_problem
 
-__all__ = ["Scenario", "load_scenario", "scenario_from_dict", "Variant", "Check"]
+__all__ = ["Scenario", "load_scenario", "scenario_from_dict", "Variant", "Check", "format_default"]
+
+
+def format_default(v: object) -> str:
+    """A default as a description writes it: ``true``/``false``, numbers as ``:g``, sequences ``a, b``."""
+    if isinstance(v, bool):
+        return str(v).lower()
+    if isinstance(v, (int, float)):
+        return f"{v:g}"
+    if isinstance(v, (tuple, list)):
+        return ", ".join(format_default(x) for x in v)
+    return "none" if v is None else str(v)
+
+
+def _default(config: type, name: str) -> str:
+    """The default of field ``name`` of the dataclass ``config``, formatted: the one source of a documented default."""
+    return format_default(config.__dataclass_fields__[name].default)
+
+
+def _law(name: str) -> str:
+    return _default(LawConfig, name)
 
 PerJoint = Union[
     Annotated[list[float], Field(min_length=2, max_length=2)],
@@ -101,9 +124,12 @@ class Trajectory(_Section):
 class Encoder(_Section):
     """Encoder emulation (defaults: pantilt_mj.sensing.encoder.EncoderConfig)."""
 
-    counts_per_rev: int | None = Field(None, gt=0, description="counts per revolution (default 16384)")
-    noise_counts: float | None = Field(None, ge=0, description="std of additive Gaussian noise, counts (default 0)")
-    latency_samples: int | None = Field(None, ge=0, description="delay, control ticks (default 0)")
+    counts_per_rev: int | None = Field(None, gt=0, description="counts per revolution "
+                                       f"(default {_default(EncoderConfig, 'counts_per_rev')})")
+    noise_counts: float | None = Field(None, ge=0, description="std of additive Gaussian noise, counts "
+                                       f"(default {_default(EncoderConfig, 'noise_counts')})")
+    latency_samples: int | None = Field(None, ge=0, description="delay, control ticks "
+                                         f"(default {_default(EncoderConfig, 'latency_samples')})")
     side: Literal["motor", "link"] | None = Field(
         None, description="which angle the encoder reads: 'motor' (the rotor; default on a compliant plant) or 'link' (default on a rigid one, where both are the same)")
 
@@ -111,12 +137,12 @@ class Encoder(_Section):
 class Observer(_Section):
     """Cascaded high-gain observer, eq (1)-(4) (defaults: pantilt_mj.sensing.observer.ObserverConfig)."""
 
-    beta1: float | None = Field(None, gt=0, description="eq (2)")
-    beta2: float | None = Field(None, gt=0, description="eq (2)")
-    beta3: float | None = Field(None, gt=0, description="eq (4)")
-    beta4: float | None = Field(None, gt=0, description="eq (4)")
-    eps1: float | None = Field(None, gt=0, description="eq (2), s")
-    eps2: float | None = Field(None, gt=0, description="eq (4), s")
+    beta1: float | None = Field(None, gt=0, description=f"eq (2) (default {_default(ObserverConfig, 'beta1')})")
+    beta2: float | None = Field(None, gt=0, description=f"eq (2) (default {_default(ObserverConfig, 'beta2')})")
+    beta3: float | None = Field(None, gt=0, description=f"eq (4) (default {_default(ObserverConfig, 'beta3')})")
+    beta4: float | None = Field(None, gt=0, description=f"eq (4) (default {_default(ObserverConfig, 'beta4')})")
+    eps1: float | None = Field(None, gt=0, description=f"eq (2), s (default {_default(ObserverConfig, 'eps1')})")
+    eps2: float | None = Field(None, gt=0, description=f"eq (4), s (default {_default(ObserverConfig, 'eps2')})")
 
 
 class Controller(_Section):
@@ -132,7 +158,7 @@ class Controller(_Section):
     Ka: PerJoint | None = Field(None, description="afb_classic: acceleration feedback gain, kg·m² (default the "
                                 "nominal inertia at q = 0)")
     model_scale: float = Field(1.0, gt=0, description="baselines: the nominal model is the plant's parameters "
-                               "(masses, inertias, friction) times this factor (model error; default 1, exact)")
+                               "(masses, inertias, friction) times this factor (model error; default 1: exact)")
     gravity_compensation: bool = Field(True, description="pd, afb_classic, adaptive: add Ĝ(q̂) of the nominal "
                                        "model (default true)")
     adaptive_regressor: Literal["property4", "full"] = Field(
@@ -153,31 +179,36 @@ class Controller(_Section):
             return v
         raise ValueError(f"must be one of {', '.join(KINDS)} or 'package.module:Name'")
 
-    Gamma1: Gain | None = Field(None, description="eq (14), 1/s (default 20, 14)")
-    Gamma2: Gain | None = Field(None, description="eq (14), 1/s² (default 20, 20)")
-    Lambda: Gain | None = Field(None, description="eq (21), N·m·s/rad (default 40, 12)")
-    K1: Gain | None = Field(None, description="eq (22), N·m·s/rad (default 30, 10)")
-    K2: Gain | None = Field(None, description="eq (22), N·m·s²/rad (default 0.01, 0.01)")
-    Upsilon: Gain | None = Field(None, description="eq (24), J entries then Fs entries (default 20 ×4)")
-    kappa: float | None = Field(None, ge=0, description="eq (21) (default 1e4)")
-    delta0: float | None = Field(None, ge=0, description="δ(s) = δ0 + δ1 s of eq (21) (default 0.01)")
-    delta1: float | None = Field(None, ge=0, description="(default 0.01)")
+    Gamma1: Gain | None = Field(None, description=f"eq (14), 1/s (default {_law('Gamma1')})")
+    Gamma2: Gain | None = Field(None, description=f"eq (14), 1/s² (default {_law('Gamma2')})")
+    Lambda: Gain | None = Field(None, description=f"eq (21), N·m·s/rad (default {_law('Lambda')})")
+    K1: Gain | None = Field(None, description=f"eq (22), N·m·s/rad (default {_law('K1')})")
+    K2: Gain | None = Field(None, description=f"eq (22), N·m·s²/rad (default {_law('K2')})")
+    Upsilon: Gain | None = Field(None, description=f"eq (24), J entries then Fs entries (default {_law('Upsilon')})")
+    kappa: float | None = Field(None, ge=0, description=f"eq (21) (default {_law('kappa')})")
+    delta0: float | None = Field(None, ge=0, description=f"δ(s) = δ0 + δ1 s of eq (21) (default {_law('delta0')})")
+    delta1: float | None = Field(None, ge=0, description=f"(default {_law('delta1')})")
     regressor: Literal["measured", "desired"] | None = Field(
-        None, description="W from the observer's estimates (eq 23, default) or from q̇_d, q̈_d")
-    anti_windup: bool | None = Field(None, description="freeze integral, learning and adaptation while saturated (default true)")
-    phi0: list[float] | None = Field(None, min_length=4, max_length=4, description="initial Φ̂ = [J1, J2, Fs1, Fs2], kg·m² and N·m")
+        None, description="W from the observer's estimates ('measured', eq 23) or from q̇_d, q̈_d ('desired'; "
+        f"default {_law('regressor')})")
+    anti_windup: bool | None = Field(None, description="freeze integral, learning and adaptation while saturated "
+                                       f"(default {_law('anti_windup')})")
+    phi0: list[float] | None = Field(None, min_length=4, max_length=4, description="initial Φ̂ = [J1, J2, Fs1, Fs2], kg·m² and N·m "
+                                f"(default {_law('phi0')})")
     acc_in_delta: bool | None = Field(None, description="ablation: the acceleration error ë enters ‖Z‖ of eq (20) "
-                                      "in κδ² of eq (21) (default true, as printed; AFB variants only)")
+                                      f"in κδ² of eq (21) (default {_law('acc_in_delta')}; as printed, AFB variants only)")
     adaptation_regressor: Literal["measured", "desired"] | None = Field(
         None, description="ablation: W of the adaptation Φ̂̇ = Υ Wᵀ r_h (eq 24) from the estimates or from q̇_d, q̈_d; "
         "default: the same as regressor (which then sets only the feedforward τ_a = W Φ̂)")
     no_afb_feedforward: bool | None = Field(
         None, description="ablation, afb = false only: keep the inertia feedforward, Φ = [J, Fs], W = "
-        "[diag(q̈_d) diag(sgn v)] with v as regressor says; no acceleration estimate anywhere (default false)")
+        "[diag(q̈_d) diag(sgn v)] with v as regressor says; no acceleration estimate anywhere "
+        f"(default {_law('no_afb_feedforward')})")
     q_filter_hz: float | None = Field(None, ge=0, description="zero-phase low-pass Q-filter on the learning memory's "
-                                      "delayed read (eq 22), cutoff Hz; 0 = off (default, as printed)")
+                                      f"delayed read (eq 22), cutoff Hz; 0 = off (default {_law('q_filter_hz')}; as printed)")
     memory_leak: float | None = Field(None, ge=0, lt=1, description="forgetting of the learning memory (eq 22): the "
-                                      "stored value shrinks by the factor (1 − memory_leak) each period; 0 = off (default)")
+                                      "stored value shrinks by the factor (1 − memory_leak) each period; 0 = off "
+                                      f"(default {_law('memory_leak')})")
     phi_min: list[float] | None = Field(None, min_length=4, max_length=4, description="projection of Φ̂ (eq 24): lower "
                                         "bounds [J1, J2, Fs1, Fs2], kg·m² and N·m (default unbounded)")
     phi_max: list[float] | None = Field(None, min_length=4, max_length=4, description="upper bounds of Φ̂, as phi_min "
@@ -279,10 +310,13 @@ class Attribution(_Section):
 
 
 class Compare(_Section):
-    """How ``compare`` reports the variants."""
+    """How ``compare`` reports the variants: the baseline of every ratio, and the paper's published figures."""
 
     baseline: str = Field("no_afb", description="variant every ratio in compare.json and the robustness table is "
                           "over (default no_afb; ratios are left out when the scenario has no such variant)")
+    paper_tables: bool = Field(False, description="the paper's published Tables 1-2 beside ours (compare.json's "
+                               "'paper', the printed tables' paper columns): for the paper's own experiment "
+                               "(default false)")
 
 
 def _default_variants() -> dict[str, Variant]:
