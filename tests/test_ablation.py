@@ -44,19 +44,28 @@ def compared(tmp_path_factory):
 
 
 def test_attribution_in_compare_json_is_ratios_and_their_differences(compared):
+    """Every attribution figure recomputed here from the variants' own metrics (not from compare.json's ratios,
+    which come from the same helper as the attribution)."""
     _, s = compared
     att = s["attribution"]
     assert att["base"] == "no_afb" and att["full"] == "afb" and att["criteria"] == ["rms_e_deg", "worst_e_deg", "rms_tau"]
     st = att["steps"][0]
     assert (st["added"], st["added_to"], st["removed"]) == ("plus_ff", "no_afb", "minus_meas")
+    assert set(st["axes"]) == {"pan", "tilt"}
     for ax in ("pan", "tilt"):
         a = st["axes"][ax]
         for c in att["criteria"]:
-            assert a["added"][c] == pytest.approx(s["ratios"]["plus_ff"][ax][c], rel=1e-12)
-            assert a["full"][c] == pytest.approx(s["ratios"]["afb"][ax][c], rel=1e-12)
+            def over_base(variant: str) -> float:
+                return s["variants"][variant]["axes"][ax][c] / s["variants"]["no_afb"]["axes"][ax][c]
+
+            added, removed, full = over_base("plus_ff"), over_base("minus_meas"), over_base("afb")
+            assert added != 1.0 and full != 1.0  # the pieces change the figures: the differences below mean something
+            assert a["added"][c] == pytest.approx(added, rel=1e-12)
+            assert a["removed"][c] == pytest.approx(removed, rel=1e-12)
+            assert a["full"][c] == pytest.approx(full, rel=1e-12)
             assert a["added_to"][c] == 1.0
-            assert a["delta_added"][c] == pytest.approx(a["added"][c] - 1.0, abs=1e-12)
-            assert a["delta_removed"][c] == pytest.approx(a["full"][c] - a["removed"][c], abs=1e-12)
+            assert a["delta_added"][c] == pytest.approx(added - 1.0, abs=1e-12)
+            assert a["delta_removed"][c] == pytest.approx(full - removed, abs=1e-12)
 
 
 def test_compare_prints_the_attribution_table(compared, tmp_path, capsys):

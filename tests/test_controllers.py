@@ -17,7 +17,7 @@ import pytest
 
 from pantilt_mj.control.base import KINDS
 from pantilt_mj.errors import ScenarioError
-from pantilt_mj.runner import build_loop
+from pantilt_mj.runner import build_loop, run_variant
 from pantilt_mj.scenario.schema import load_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -65,8 +65,31 @@ def test_conformance_every_kind(every_kind: object) -> None:
         tau, lim = res.record["tau"], loop.law.gains[6]
         assert np.all(np.isfinite(tau)) and np.all(np.abs(tau) <= lim), v
         assert np.array_equal(runs[0], runs[1], equal_nan=True), v
-        if v != "custom":
-            assert hasattr(loop.law, "reads_acceleration") or v in ("hybrid", "repetitive")
+
+
+def test_reads_acceleration_is_what_the_law_reads(every_kind: object) -> None:
+    """metrics.json's ``reads_acceleration`` against the law itself: the same ticks with another q̂̈ give other
+    outputs exactly when the variant says it reads q̂̈ (and at least one kind of each answer is here)."""
+    sc = every_kind
+    rng = np.random.default_rng(0)
+    t = np.arange(60) * 1e-3
+    des = np.stack([np.stack([np.sin(t), np.cos(t), -np.sin(t)], axis=1)] * 2, axis=2)  # (k, 3, n): q, q̇, q̈
+    est = des + 1e-3 * rng.standard_normal(des.shape)
+    answers = {}
+    for v in sc.variants:
+        if v == "custom":
+            continue
+        declared = run_variant(sc, v, duration=0.01).metrics["reads_acceleration"]
+        outs = []
+        for shift in (0.0, 0.05):  # rad/s² on q̂̈ only
+            law = build_loop(sc, v).law
+            law.reset()
+            e = est.copy()
+            e[:, 2] += shift
+            outs.append(np.array([law.update(k, e[k], des[k]).copy() for k in range(len(t))]))
+        answers[v] = not np.array_equal(outs[0], outs[1], equal_nan=True)
+        assert answers[v] == declared, (v, declared)
+    assert answers["hybrid"] and answers["afb_classic"] and not answers["repetitive"] and not answers["pd"]
 
 
 def test_python_and_compiled_engines_agree_for_baselines(every_kind: object) -> None:
