@@ -1,4 +1,8 @@
-"""pantilt-mj: a MuJoCo testbed for the acceleration-based hybrid learning-adaptive controller of Han & Unel."""
+"""pantilt-mj: a MuJoCo testbed for the acceleration-based hybrid learning-adaptive controller of Han & Unel.
+
+The package is in layers (plant, sensing, control, sim, scenario, output, runner, analysis, sweep, cli);
+pantilt_mj/README.md says what each is for, what it may import, and where one control tick goes.
+"""
 
 from .kernel_cache import ensure_fresh as _ensure_fresh
 
