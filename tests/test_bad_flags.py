@@ -94,3 +94,25 @@ def test_help_is_for_users(capsys):
             main([cmd, "--help"])
         sub = capsys.readouterr().out
         assert "options:" in sub and len(sub.split("\n\n")[1]) > 40  # a description paragraph
+
+
+def test_version_prints_the_package_version(capsys):
+    from pantilt_mj import __version__
+    from pantilt_mj.cli import main
+
+    with pytest.raises(SystemExit) as exc:
+        main(["--version"])
+    assert exc.value.code == 0 and capsys.readouterr().out.strip() == f"pantilt-mj {__version__}"
+
+
+def test_screenshot_onto_an_existing_file_needs_force(tmp_path, capsys):
+    from pantilt_mj.cli import main
+
+    rrd = tmp_path / "r.rrd"
+    rrd.write_bytes(b"x")
+    png = tmp_path / "shot.png"
+    png.write_bytes(b"old picture")
+    assert main(["screenshot", str(rrd), str(png)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--force" in err, err
+    assert png.read_bytes() == b"old picture"

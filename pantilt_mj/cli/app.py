@@ -64,8 +64,11 @@ def build_parser() -> argparse.ArgumentParser:
     import textwrap
 
     shipped = textwrap.fill(f"Shipped scenarios: {_shipped_names()}.", 80)
+    from .. import __version__
+
     p = Parser(prog="pantilt-mj", description=DESCRIPTION, epilog=f"{EPILOG}\n{shipped}",
                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--version", action="version", version=f"pantilt-mj {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=Parser, metavar="COMMAND")
     for name in COMMANDS:
         importlib.import_module(f"{__package__}.{name}").add_parser(sub)

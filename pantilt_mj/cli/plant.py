@@ -13,7 +13,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     s = add_command(subparsers, "plant", "print the plant's parameters and the torque eq (42) needs",
                     "Print the MJCF plant's parameters (masses, lengths, motor inertia, friction, torque limits, "
                     "timestep) and the torque the paper's trajectory eq (42) needs on it.", run)
-    s.add_argument("--model", metavar="MJCF", help="model file (default: the shipped models/pan_tilt.xml)")
+    s.add_argument("--model", metavar="MJCF", help="model file (default: pan_tilt.xml, shipped with the package)")
 
     s = add_command(subparsers, "plant-check",
                     "MuJoCo's friction against an independent Coulomb reference on a run's torque",
@@ -54,7 +54,9 @@ def cmd_plant(args: argparse.Namespace) -> int:
         ("torque limit pan", "N·m", lim[0]), ("torque limit tilt", "N·m", lim[1]),
         ("timestep", "s", model.opt.timestep),
     ]
-    print(f"Plant {args.model or 'models/pan_tilt.xml'}")
+    from .. import __version__
+
+    print(f"Plant {args.model}" if args.model else f"Plant pan_tilt.xml (the model shipped with pantilt-mj {__version__})")
     for name, unit, v in rows:
         print(f"  {name:<18} {v:>10.4g}  {unit}")
     rms = np.sqrt(np.mean(tau**2, axis=0))

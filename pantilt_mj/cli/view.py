@@ -19,7 +19,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                     "Render a recording in a headless Rerun viewer at the end of its run and save a PNG. Needs a "
                     "GPU or software Vulkan (Debian/Ubuntu: apt-get install mesa-vulkan-drivers).", run)
     s.add_argument("rrd", metavar="RRD", help="a recording written by run or compare")
-    s.add_argument("png", metavar="PNG", help="image to write (replaced if it exists)")
+    s.add_argument("png", metavar="PNG", help="image to write (an existing file only with --force)")
+    s.add_argument("--force", action="store_true", help="replace an existing PNG (only once the new one is complete)")
     s.add_argument("--width", type=POSITIVE_INT, default=1600, metavar="PX", help="image width, pixels (default 1600)")
     s.add_argument("--height", type=POSITIVE_INT, default=900, metavar="PX", help="image height, pixels (default 900)")
 
@@ -54,7 +55,7 @@ def cmd_screenshot(args: argparse.Namespace) -> int:
     png = Path(args.png)
     if png.suffix.lower() != ".png":
         raise UserError(f"{png}: the screenshot must end in .png")
-    outputs = Outputs(force=True)  # a figure is meant to be remade (README's docs/screenshot.png)
+    outputs = Outputs(force=args.force)  # like every command that writes: an existing file only with --force
     outputs.add(png)
     rrd = _existing_rrd(args.rrd)
     with outputs:
