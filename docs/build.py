@@ -42,7 +42,8 @@ MARK = re.compile(r"<!-- build:(?P<name>[\w.-]+) -->\n(?P<body>.*?)<!-- /build:(
 class Block:
     """One generated block: ``argv`` is a ``pantilt-mj`` command line (run as ``python -m pantilt_mj.cli``;
     ``{tmp}`` stands for the command's own temporary folder) or, when ``python`` is set, a Python snippet
-    run with ``python -c``; ``select`` keeps part of stdout (lines between two regexes, both kept);
+    run with ``python -c``; ``select`` keeps part of stdout (from the line matching the first regex up to,
+    not including, the line matching the second);
     ``post`` turns the output (and what the command wrote in its folder) into the block's text; ``fence``:
     wrap the text in a plain code fence; ``light``: takes seconds, so CI's docs check reruns it."""
 
@@ -70,7 +71,7 @@ def _between(text: str, start: str, stop: str) -> str:
     j = next((k for k in range(i, len(lines)) if re.search(stop, lines[k])), None)
     if j is None:
         raise BuildError(f"no line matches {stop!r} after {start!r} in the command's output")
-    return "\n".join(lines[i:j + 1])
+    return "\n".join(lines[i:j]).rstrip("\n")
 
 
 class BuildError(Exception):
@@ -104,7 +105,7 @@ BLOCKS: dict[str, Block] = {
     "estimators": Block(argv=("estimators",), light=True),
     "plant": Block(argv=("plant",), light=True),
     "paper-tables": Block(argv=("compare", "paper", "--no-record", "--out", "{tmp}"),
-                          select=(r"^Table 1\.", r"^estimates with AFB, W")),
+                          select=(r"^Table 1\.", r"^wrote ")),
 }
 
 

@@ -48,5 +48,7 @@ def test_the_papers_tables_only_where_the_scenario_asks():
 def test_printed_tables_show_the_papers_columns_only_with_its_figures():
     labels = {"afb": "with AFB", "no_afb": "without AFB"}
     with_paper, without = format_tables(_summary(True), labels), format_tables(_summary(False), labels)
-    assert "paper: with AFB" in with_paper and "(paper 0.52)" in with_paper
+    row = next(ln for ln in with_paper.splitlines() if "paper: with AFB" in ln)
+    assert row.split()[-3:] == ["0.52", "0.52", "1.00"]  # the paper's own ratios (Table 1: worst, RMS e, RMS τ)
+    assert "(paper 0.52)" in format_tables(_summary(True), labels, wide=True)
     assert "paper" not in without and "Table 1. Pan axis" in without and "Table 2. Tilt axis" in without

@@ -66,7 +66,7 @@ def test_robustness_table_over_several_scenarios(tmp_path, capsys):
     assert "Robustness:" in out and "Table 1." not in out
     for name in names:
         assert name in out and (tmp_path / name / "compare.json").is_file()
-    assert "diverged at 0.047 s" in out and "as expected" in out
+    assert "diverged† 0.047s" in out and "† as the scenario expects" in out
     rows = list(csv.DictReader((tmp_path / "robustness.csv").open()))
     assert [r["variant"] for r in rows if r["scenario"] == names[0]] == ["afb", "no_afb", "afb_desired",
                                                                          "afb/no_afb", "afb_desired/no_afb"]
@@ -83,7 +83,11 @@ def test_robustness_table_over_several_scenarios(tmp_path, capsys):
     v = first["variants"]["afb"]
     assert v["whole_pan_chatter_tau"] > 0 and v["whole_pan_J_hat_min"] <= v["whole_pan_J_hat_max"]
     assert first["variants"]["no_afb"]["whole_pan_J_hat_min"] is None
-    assert rows[0]["whole_tilt_tau_peak_hz"] and "pan chatter τ" in out and "Ĵ max" in out
+    assert rows[0]["whole_tilt_tau_peak_hz"] and "--wide" in out  # the printed table fits 100 columns
+    main(["compare", *files, "--duration", "0.5", "--out", str(tmp_path), "--no-record", "--no-progress", "--wide",
+          "--force"])
+    wide = capsys.readouterr().out
+    assert "pan chatter τ" in wide and "Ĵ max" in wide and "diverged at 0.047 s" in wide and "as expected" in wide
 
 
 def _interrupt_at(monkeypatch, nth_run: int, tick: int) -> None:

@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 import argparse
+import textwrap
 import sys
 from collections.abc import Callable
 from pathlib import Path
 
 from ..errors import UserError
 from ..output.files import Outputs
-from ..output.report import format_attribution, format_robustness, format_tables, robustness_entry, robustness_files
+from ..output.report import (WIDTH, format_attribution, format_estimates, format_learning_curves, format_robustness,
+                             format_tables, robustness_entry, robustness_files)
 from .common import (EXIT_CHECK, EXIT_DIVERGED, EXIT_INTERRUPTED, SCENARIO_HELP, add_command, chain,
                      declare_recording, engine_override, load, log_run, log_to, out_top, preflight, progress_flag,
                      recorder, run_flags, status_line, wrote)
@@ -22,6 +24,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                     "also give the robustness table, OUT/robustness.csv and .json.", run)
     s.add_argument("scenario", nargs="+", metavar="SCENARIO", help=SCENARIO_HELP)
     s.add_argument("--check", action="store_true", help="exit 1 when the scenario's [expect] does not hold")
+    s.add_argument("--wide", action="store_true",
+                   help=f"print the full-width tables (default: every line fits {WIDTH} columns; the files hold "
+                        "everything either way)")
     progress_flag(s)
     run_flags(s)
 
@@ -69,25 +74,27 @@ class _Progress:
             self.bar = None
 
 
-def _print_scenario(sc: object, summary: dict, runs: dict, out: Path) -> None:
-    """The single-scenario report: Tables 1-2, learning curves, estimates."""
+def _print_scenario(sc: object, summary: dict, runs: dict, out: Path, wide: bool = False) -> None:
+    """The single-scenario report: Tables 1-2, the attribution, learning curves, adaptive estimates."""
     labels = {k: (v.label or k) for k, v in sc.variants.items()}  # type: ignore[attr-defined]
-    print(f"\n{sc.name}: {sc.description}\n" if sc.description else f"\n{sc.name}\n")  # type: ignore[attr-defined]
-    print(format_tables(summary, labels))
+    head = f"{sc.name}: {sc.description}" if sc.description else sc.name  # type: ignore[attr-defined]
+    print("\n" + (head if wide else "\n".join(textwrap.wrap(head, WIDTH))) + "\n")
+    print(format_tables(summary, labels, wide))
     if "attribution" in summary:
-        print(format_attribution(summary["attribution"]) + "\n")
-    for name, r in runs.items():
-        lc = ", ".join(f"{x:.3f}" for x in r.metrics["axes"]["pan"]["rms_e_deg_per_period"])
-        lt = ", ".join(f"{x:.3f}" for x in r.metrics["axes"]["tilt"]["rms_e_deg_per_period"])
-        print(f"learning curve {labels[name]}: RMS e per period (deg) pan [{lc}]  tilt [{lt}]")
-    for name, r in runs.items():
-        ax = r.metrics["axes"]
-        if r.metrics.get("controller", "hybrid") not in ("hybrid", "adaptive"):
-            continue  # a controller without adaptive estimates
-        j = " ".join(f"{a}: J^ {ax[a]['J_hat'] if ax[a]['J_hat'] is None else round(ax[a]['J_hat'], 3)}"
-                     f" (true {ax[a]['J_true']:g}), Fs^ {ax[a]['Fs_hat']:.3f} (true {ax[a]['Fs_true']:g})"
-                     for a in ax)
-        print(f"estimates {labels[name]}: {j}")
+        print(format_attribution(summary["attribution"], wide) + "\n")
+    curves = {name: {ax: r.metrics["axes"][ax]["rms_e_deg_per_period"] for ax in r.metrics["axes"]}
+              for name, r in runs.items()}
+    print(format_learning_curves(curves, labels, wide) + "\n")
+    estimates = {name: r.metrics["axes"] for name, r in runs.items()
+                 if r.metrics.get("controller", "hybrid") in ("hybrid", "adaptive")}  # kinds with adaptive estimates
+    if estimates:
+        print(format_estimates(estimates, labels))
+
+
+def _check_line(ok: bool, metric: str, detail: str, wide: bool) -> str:
+    """One ``--check`` result, wrapped to the terminal width unless ``wide``."""
+    text = f"  check {'ok  ' if ok else 'FAIL'} {metric}: {detail}"
+    return text if wide else "\n".join(textwrap.wrap(text, WIDTH, subsequent_indent=" " * 13))
 
 
 def _robustness_targets(top: Path) -> list[Path]:
@@ -173,7 +180,7 @@ def run(args: argparse.Namespace) -> int:
                     entries.append(robustness_entry(sc, summary))
                 else:
                     progress.close()
-                    _print_scenario(sc, summary, runs, out)
+                    _print_scenario(sc, summary, runs, out, args.wide)
                 if any(r.metrics["status"] == "diverged" and sc.expect.status_for(n) != "diverged"
                        for n, r in runs.items()):
                     code = max(code, EXIT_DIVERGED)
@@ -181,9 +188,9 @@ def run(args: argparse.Namespace) -> int:
                     failed = [(m, d) for m, ok, d in checks if not ok]
                     for m, ok, d in checks:
                         if not multi:
-                            print(f"  check {'ok  ' if ok else 'FAIL'} {m}: {d}")
+                            print(_check_line(ok, m, d, args.wide))
                         elif not ok:
-                            progress.say(f"  check FAIL {sc.name}: {m}: {d}")
+                            progress.say(_check_line(ok, f"{sc.name}: {m}", d, args.wide))
                     if failed:
                         progress.say(f"{sc.name}: {len(failed)} expectation(s) do not hold", err=True)
                         code = code or EXIT_CHECK
@@ -196,9 +203,9 @@ def run(args: argparse.Namespace) -> int:
             progress.close()
     if multi:
         print()
-        print(format_robustness(entries))
-        print(f"wrote {top}/<scenario>/compare.json for {len(scenarios)} scenarios, "
-              + ", ".join(str(t) for t in _robustness_targets(top)))
+        print(format_robustness(entries, args.wide))
+        print(f"wrote {top}/<scenario>/compare.json for {len(scenarios)} scenarios")
+        print(wrote(_robustness_targets(top)))
     else:
         print(wrote([t for t in outputs.targets if t.name in ("compare.json", "compare.rrd")]))
     return code

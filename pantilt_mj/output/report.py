@@ -14,7 +14,32 @@ from pathlib import Path
 from .files import atomic_write_json
 
 __all__ = ["write_json", "format_tables", "format_attribution", "robustness_entry", "format_robustness",
-           "robustness_files"]
+           "robustness_files", "format_learning_curves", "format_estimates", "display_width", "WIDTH"]
+
+#: the terminal width every default table fits (``--wide``: the full layouts, wider)
+WIDTH = 100
+
+
+def display_width(text: str) -> int:
+    """Columns ``text`` takes on a terminal: combining marks (the hat and dots of q̂̈) take none."""
+    return sum(not unicodedata.combining(ch) for ch in text)
+
+
+def _fit(text: str, width: int, right: bool = False) -> str:
+    """``text`` padded (or cut, ending in …) to ``width`` display columns."""
+    if display_width(text) > width:
+        out = ""
+        for ch in text:
+            if display_width(out + ch) > width - 1:
+                break
+            out += ch
+        text = out + "…"
+    pad = " " * (width - display_width(text))
+    return pad + text if right else text + pad
+
+
+def _num(v: float | None, fmt: str = ".3f") -> str:
+    return "n/a" if v is None else format(v, fmt)
 
 
 def write_json(path: Path, obj: object) -> None:
@@ -27,9 +52,46 @@ CRITERION_TEXT = {"worst_e_deg": "Absolute worst case error (deg)", "rms_e_deg":
                   "rms_tau": "RMS control input (N·m)"}
 
 
-def format_tables(summary: dict, labels: dict[str, str]) -> str:
-    """One table per axis in the layout of the paper's Tables 1-2: our variants, the summary's criteria, ratios,
-    and the paper's two columns where compare.json carries them (``paper``, the paper's own experiment)."""
+#: short column heads of the criteria (the compact layout)
+CRITERION_HEAD = {"worst_e_deg": "worst e°", "rms_e_deg": "RMS e°", "rms_tau": "RMS τ N·m"}
+
+
+def format_tables(summary: dict, labels: dict[str, str], wide: bool = False) -> str:
+    """One table per axis (the paper's Tables 1-2): a row per variant with its criteria and their ratios over the
+    baseline, and the paper's two rows where compare.json carries them (``paper``, the paper's own experiment).
+    Fits :data:`WIDTH` columns; ``wide``: the paper's layout, a column per variant."""
+    if wide:
+        return _format_tables_wide(summary, labels)
+    names = list(summary["variants"])
+    paper_rows = "paper" in summary and any(v.get("controller", "hybrid") == "hybrid"
+                                            for v in summary["variants"].values())
+    crit = list(summary["criteria"])
+    base = summary.get("baseline", "no_afb")
+    lw = min(30, max([18] + [display_width(labels.get(n, n)) for n in names]))
+    heads = [CRITERION_HEAD.get(c, c) for c in crit] + [f"÷ {CRITERION_HEAD.get(c, c).split(' N')[0]}" for c in crit]
+    lines = []
+    for num, ax in enumerate(summary["axes"], start=1):
+        lines.append(f"Table {num}. {ax.capitalize()} axis performance specification "
+                     f"(÷: over {labels.get(base, base)})")
+        lines.append("  " + _fit("variant", lw) + "".join(_fit(h, 11, right=True) for h in heads))
+        for n in names:
+            vals = [summary["variants"][n]["axes"][ax][c] for c in crit]
+            r = summary["ratios"].get(n)
+            rat = [None if r is None else r[ax][c] for c in crit] if n != base else None
+            cells = [_num(v) for v in vals] + (["-"] * len(crit) if rat is None else [_num(v, ".2f") for v in rat])
+            lines.append("  " + _fit(labels.get(n, n), lw) + "".join(_fit(c, 11, right=True) for c in cells))
+        if paper_rows:
+            p = summary["paper"][ax]
+            for who, key in (("paper: with AFB", "afb"), ("paper: without AFB", "no_afb")):
+                cells = [format(p[c][key], ".2f") for c in crit]
+                cells += [format(p[c]["ratio"], ".2f") for c in crit] if key == "afb" else ["-"] * len(crit)
+                lines.append("  " + _fit(who, lw) + "".join(_fit(c, 11, right=True) for c in cells))
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _format_tables_wide(summary: dict, labels: dict[str, str]) -> str:
+    """The paper's layout: a column per variant, criteria as rows, then one ratio line per variant."""
     names = list(summary["variants"])
     # the paper's columns beside the paper's own variants only (the hybrid law, with or without AFB)
     paper_cols = "paper" in summary and any(v.get("controller", "hybrid") == "hybrid"
@@ -40,11 +102,11 @@ def format_tables(summary: dict, labels: dict[str, str]) -> str:
         lines.append(f"Table {num}. {ax.capitalize()} axis performance specification")
         heads = [f"ours: {labels.get(n, n)}" for n in names] + (["paper: with AFB", "paper: without AFB"]
                                                                  if paper_cols else [])
-        w = max(18, *(len(h) for h in heads))
-        lines.append(f"  {'criterion':<34}" + "".join(f"{h:>{w + 2}}" for h in heads))
+        w = max(18, *(display_width(h) for h in heads))
+        lines.append(f"  {'criterion':<34}" + "".join(_fit(h, w + 2, right=True) for h in heads))
         for key, text in crit:
             vals = [summary["variants"][n]["axes"][ax][key] for n in names]
-            cells = [("n/a" if v is None else f"{v:.3f}") for v in vals]
+            cells = [_num(v) for v in vals]
             if paper_cols:
                 p = summary["paper"][ax][key]
                 cells += [f"{p['afb']:.2f}", f"{p['no_afb']:.2f}"]
@@ -61,10 +123,13 @@ def format_tables(summary: dict, labels: dict[str, str]) -> str:
     return "\n".join(lines)
 
 
-def format_attribution(att: dict) -> str:
-    """compare.json's ``attribution`` as a table: per piece and axis, ratios over the base and the piece's Δ."""
+def format_attribution(att: dict, wide: bool = False) -> str:
+    """compare.json's ``attribution`` as a table: per piece and axis, ratios over the base and the piece's Δ.
+    Fits :data:`WIDTH` columns with RMS e and RMS τ; ``wide``: every criterion."""
+    import textwrap
+
     names = {"rms_e_deg": "RMS e", "worst_e_deg": "worst", "rms_tau": "RMS τ"}
-    crit = att["criteria"]
+    crit = att["criteria"] if wide else [c for c in att["criteria"] if c != "worst_e_deg"]
 
     def cells(d: dict | None) -> str:
         return "".join(f"{'n/a' if d is None or d[c] is None else format(d[c], '.2f'):>7}" for c in crit)
@@ -72,25 +137,67 @@ def format_attribution(att: dict) -> str:
     def deltas(d: dict) -> str:
         return "".join(f"{'n/a' if d[c] is None else format(d[c], '+.2f'):>7}" for c in crit)
 
-    def width(text: str) -> int:  # combining marks (the hat and dots of q̂̈) take no column
-        return sum(not unicodedata.combining(ch) for ch in text)
-
     group = "".join(f"{names[c]:>7}" for c in crit)
-    pw = max([5] + [width(st["piece"]) for st in att["steps"]])
-    head = (f"  {'piece':<{pw}}  {'axis':<4}  |{'added alone':^21}|{'Δ added':^21}|{'full without it':^21}|"
-            f"{'Δ removed':^21}|")
-    lines = [f"Attribution over {att['base']} (every figure a ratio over {att['base']}; full law: {att['full']}).",
-             "  'added alone': the piece added to a smaller law ('added_to', default the base); Δ added = added −"
-             " added_to.",
-             "  'full without it': the full law less the piece; Δ removed = full − full without it. Δ below 0:"
-             " the piece lowers that figure (helps for e, costs less for τ).",
-             head, f"  {'':<{pw}}  {'':<4}  |{group}|{group}|{group}|{group}|"]
+    gw = 7 * len(crit)
+    pw = max([5] + [display_width(st["piece"]) for st in att["steps"]])
+    if not wide:
+        pw = min(pw, WIDTH - 12 - 4 * (gw + 1))
+    head = (f"  {'piece':<{pw}}  {'axis':<4}  |{'added alone':^{gw}}|{'Δ added':^{gw}}|{'w/o it':^{gw}}|"
+            f"{'Δ removed':^{gw}}|")
+    text = (f"Attribution over {att['base']} (every figure a ratio over {att['base']}; full law: {att['full']}). "
+            "'added alone': the piece added to a smaller law ('added_to', default the base); Δ added = added − "
+            "added_to. 'w/o it': the full law less the piece; Δ removed = full − w/o it. Δ below 0: the piece "
+            "lowers that figure (helps for e, costs less for τ).")
+    lines = textwrap.wrap(text, 10_000 if wide else WIDTH, subsequent_indent="  ")
+    lines += [head, f"  {'':<{pw}}  {'':<4}  |{group}|{group}|{group}|{group}|"]
     for st in att["steps"]:
         for i, (ax, a) in enumerate(st["axes"].items()):
-            lead = st["piece"] if i == 0 else ""
-            lead += " " * (pw - width(lead))
+            lead = _fit(st["piece"] if i == 0 else "", pw)
             lines.append(f"  {lead}  {ax:<4}  |{cells(a['added'])}|{deltas(a['delta_added'])}|"
                          f"{cells(a['removed'])}|{deltas(a['delta_removed'])}|")
+    return "\n".join(lines)
+
+
+def format_learning_curves(curves: dict[str, dict[str, list[float]]], labels: dict[str, str],
+                           wide: bool = False) -> str:
+    """RMS e per period (deg), a row per variant and axis: ``curves[variant][axis]`` = the per-period list.
+    Fits :data:`WIDTH` columns: at most 8 periods shown, the first 5 and the last 3 (``wide``: all)."""
+    n = max((len(c) for v in curves.values() for c in v.values()), default=0)
+    if n == 0:
+        return "Learning curves: the run is shorter than one period"
+    shown = list(range(n)) if wide or n <= 8 else [0, 1, 2, 3, 4, n - 3, n - 2, n - 1]
+    lw = 28
+    heads = []
+    for i, k in enumerate(shown):
+        if i and k != shown[i - 1] + 1:
+            heads.append("…")
+        heads.append(f"p{k + 1}")
+    lines = ["Learning curves: RMS e per period (deg); every period in compare.json"
+             + ("" if len(shown) == n else f" ({n} periods)"),
+             "  " + _fit("variant", lw) + "axis " + "".join(_fit(h, 7 if h != "…" else 2, right=True) for h in heads)]
+    for name, per_axis in curves.items():
+        for ax, c in per_axis.items():
+            cells = []
+            for i, k in enumerate(shown):
+                if i and k != shown[i - 1] + 1:
+                    cells.append(_fit("…", 2, right=True))
+                cells.append(_fit("" if k >= len(c) else f"{c[k]:.3f}", 7, right=True))
+            lines.append("  " + _fit(labels.get(name, name), lw - 1) + f" {ax:<4} " + "".join(cells))
+    return "\n".join(lines)
+
+
+def format_estimates(rows: dict[str, dict[str, dict]], labels: dict[str, str]) -> str:
+    """The adaptive estimates Ĵ (kg·m²) and F̂s (N·m) per variant and axis, with the plant's true values:
+    ``rows[variant][axis]`` holds ``J_hat``, ``Fs_hat``, ``J_true``, ``Fs_true`` (a missing estimate: n/a)."""
+    axes = list(next(iter(rows.values()))) if rows else []
+    first = next(iter(rows.values()), {})
+    truth = "; ".join(f"{a} J {first[a]['J_true']:g}, Fs {first[a]['Fs_true']:g}" for a in axes)
+    lw = 36
+    lines = [f"Adaptive estimates Ĵ (kg·m²) and F̂s (N·m) at the end (true: {truth})",
+             "  " + _fit("variant", lw) + "".join(_fit(f"{a} {q}", 11, right=True) for a in axes for q in ("Ĵ", "F̂s"))]
+    for name, per_axis in rows.items():
+        cells = [_num(per_axis[a][k]) for a in axes for k in ("J_hat", "Fs_hat")]
+        lines.append("  " + _fit(labels.get(name, name), lw) + "".join(_fit(c, 11, right=True) for c in cells))
     return "\n".join(lines)
 
 
@@ -136,8 +243,46 @@ def robustness_entry(sc: object, summary: dict, interrupted: bool = False) -> di
     }
 
 
-def format_robustness(entries: list[dict]) -> str:
-    """The robustness table: scenario × variant × (worst and RMS e per axis, RMS τ, status), with ratios to no-AFB."""
+_ROB_SHORT = [("pan", "rms_e_deg", "e° pan"), ("tilt", "rms_e_deg", "e° tilt"), ("pan", "rms_tau", "τ pan"),
+              ("tilt", "rms_tau", "τ tilt")]
+
+
+def format_robustness(entries: list[dict], wide: bool = False) -> str:
+    """The robustness table: scenario × variant × (RMS e and RMS τ per axis, status), with ratios over the baseline.
+    Fits :data:`WIDTH` columns; ``wide``: worst case, chatter, τ peak and Ĵ range too (robustness.csv has all)."""
+    if wide:
+        return _format_robustness_wide(entries)
+
+    def status(v: dict) -> str:
+        if v["status"] == "completed":
+            return ""
+        mark = "†" if v["status"] == v["expected_status"] == "diverged" else ""
+        return f"{v['status']}{mark} {v['t_end']:.3g}s"
+
+    sw = min(22, max([8] + [len(e["scenario"]) for e in entries]))
+    vw = min(15, max([7] + [len(v) + 2 for e in entries for v in e["variants"]]))
+    head = "  ".join([_fit("scenario", sw), _fit("from s", 6, right=True), _fit("variant", vw)]) \
+        + "".join(_fit(h, 9, right=True) for _, _, h in _ROB_SHORT) + "  status"
+    lines = ["Robustness: RMS e (deg, q_d − q) and RMS τ (N·m) per axis from the scenario's first event on.",
+             "'÷ V': V over the scenario's baseline (below 1: V better). † as the scenario expects. --wide or",
+             "robustness.csv: every column.",
+             head, "-" * display_width(head)]
+    for e in entries:
+        first = True
+        for name, v in e["variants"].items():
+            lead = [_fit(e["scenario"] if first else "", sw), _fit(f"{e['t_from']:.2f}" if first else "", 6, right=True)]
+            lines.append("  ".join([*lead, _fit(name, vw)])
+                         + "".join(_fit(_num(v[f"{ax}_{c}"]), 9, right=True) for ax, c, _ in _ROB_SHORT)
+                         + ("  " + status(v) if status(v) else ""))
+            first = False
+        for name, r in e["ratios_over_no_afb"].items():
+            lines.append("  ".join([" " * sw, " " * 6, _fit("÷ " + name, vw)])
+                         + "".join(_fit(_num((r or {}).get(f"{ax}_{c}")), 9, right=True) for ax, c, _ in _ROB_SHORT))
+    return "\n".join(lines)
+
+
+def _format_robustness_wide(entries: list[dict]) -> str:
+    """Every column of the robustness table (worst and RMS e per axis, RMS τ, chatter, τ peak, Ĵ range, status)."""
     def cell(v: object) -> str:
         return "n/a" if v is None else f"{v:.3f}"
 
