@@ -19,7 +19,7 @@ PKG = Path(__file__).resolve().parents[1] / "pantilt_mj"
 LAYERS = ["ground", "plant", "sensing", "control", "sim", "scenario", "output", "runner", "analysis", "sweep",
           "cli"]
 ROOT_MODULES = {"__init__": "ground", "trajectory": "ground", "errors": "ground", "library": "ground",
-                "kernel_cache": "ground",
+                "kernel_cache": "ground", "names": "ground",
                 "runner": "runner"}
 
 

@@ -23,7 +23,7 @@ from pantilt_mj import runner
 from pantilt_mj.cli import app as cli
 from pantilt_mj.cli.app import main
 from pantilt_mj.errors import UserError
-from pantilt_mj.output.files import Outputs, atomic_write_text, partial_path, temp_path
+from pantilt_mj.output.files import Outputs, atomic_write_text, partial_path
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER = str(ROOT / "scenarios" / "paper.toml")
@@ -150,8 +150,10 @@ def test_kill_9_changes_nothing_and_blocks_nothing(old_run, tmp_path):
     p.send_signal(signal.SIGKILL)
     p.wait(timeout=30)
     after = snapshot(out)
-    assert {k: v for k, v in after.items() if ".tmp-" not in k} == before  # only a hidden temporary file more
+    # only a hidden temporary file more, and the dead run's lock (output/lock.py), which the next run takes over
+    assert {k: v for k, v in after.items() if ".tmp-" not in k and ".pantilt.lock" not in k} == before
     assert main(["run", PAPER, "--duration", "0.2", "--force", "--out", str(out)]) == 0
+    assert not (out / "paper" / ".pantilt.lock").exists()
     assert sorted(f.name for f in (out / "paper" / "afb").iterdir()) == ["metrics.json", "run.rrd"]  # cleaned
 
 
@@ -242,7 +244,7 @@ def test_outputs_commit_partial_abort(tmp_path):
         out.add(a, b)
         out.write_json(a, {"v": 1})
         out.write_text(b, "one")
-        assert not a.exists() and temp_path(a).is_file()
+        assert not a.exists() and out.stage(a).is_file() and out.stage(a).parent == a.parent
     assert json.loads(a.read_text()) == {"v": 1} and b.read_text() == "one"
     with pytest.raises(UserError, match="exists"):
         Outputs().add(a)
@@ -255,7 +257,7 @@ def test_outputs_commit_partial_abort(tmp_path):
         with Outputs(force=True) as out:
             out.write_text(b, "three")
             raise ValueError
-    assert b.read_text() == "one" and not temp_path(b).exists()
+    assert b.read_text() == "one" and not list(b.parent.glob(".b.tmp-*"))
     atomic_write_text(b, "four")
     assert b.read_text() == "four" and not partial_path(b).exists()  # a finished write clears the partial
 

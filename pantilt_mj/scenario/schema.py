@@ -21,6 +21,7 @@ from typing import Annotated, Literal, Union
 from pydantic import AliasChoices, BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from ..errors import ScenarioError, UserError
+from ..names import NAME_RULE, name_problem, shown
 from ..sim.events import EVENT_KINDS, Event, timeline_problem
 
 __all__ = ["Scenario", "load_scenario", "scenario_from_dict", "Variant", "Check"]
@@ -50,6 +51,13 @@ class Simulation(_Section):
     engine: Literal["compiled", "python"] = Field(
         "compiled", description="how the control tick runs: compiled (numba callback, no Python per physics step) "
         "or python (the reference engine; same record to the bit); --engine overrides it (docs/engine.md)")
+
+    @model_validator(mode="after")
+    def _one_tick(self) -> "Simulation":
+        if self.duration * self.control_rate < 1:
+            raise ValueError(f"@duration: shorter than one control tick ({1 / self.control_rate:g} s), "
+                             f"got {self.duration:g}")
+        return self
 
 
 class Plant(_Section):
@@ -292,7 +300,8 @@ def _default_variants() -> dict[str, Variant]:
 class Scenario(_Section):
     """A whole scenario file."""
 
-    name: str = Field("", description="short name; default the file's stem")
+    name: str = Field("", description=f"short name, the results' folder OUT/<name>/: {NAME_RULE}; default the "
+                      "file's stem")
     description: str = Field("", description="what the experiment asks")
     simulation: Simulation = Field(default_factory=Simulation)
     plant: Plant = Field(default_factory=Plant)
@@ -311,6 +320,23 @@ class Scenario(_Section):
 
     path: Path | None = Field(None, exclude=True, description="(set by the loader)")
     text: str = Field("", exclude=True, description="(set by the loader)")
+
+    @field_validator("name")
+    @classmethod
+    def _name(cls, v: str) -> str:
+        problem = name_problem(v) if v else ""
+        if problem:
+            raise ValueError(problem)
+        return v
+
+    @field_validator("variants")
+    @classmethod
+    def _variant_names(cls, v: dict[str, Variant]) -> dict[str, Variant]:
+        for name in v:
+            problem = name_problem(name)
+            if problem:
+                raise ValueError(f"variant name {shown(name)} {problem}")
+        return v
 
     def model_path(self) -> Path | None:
         if self.plant.model is None:
@@ -491,6 +517,10 @@ def scenario_from_dict(raw: dict, path: Path, text: str = "") -> Scenario:
         raise ScenarioError(f"{path}: {_format(exc)}") from None
     sc.path, sc.text = path, text
     if not sc.name:
+        problem = name_problem(path.stem)
+        if problem:
+            raise ScenarioError(f"{path}: name: the default, the file's stem {shown(path.stem)}, {problem}; "
+                                "set name = \"...\"")
         sc.name = path.stem
     if isinstance(sc.expect.status, dict):
         for name in sc.expect.status:
