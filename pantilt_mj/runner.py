@@ -19,7 +19,8 @@ from .plant.dynamics import alpha_bounds
 from .sensing.encoder import Encoder, EncoderConfig
 from .errors import UserError
 from .sim.events import compile_events, event_records, needs_noise
-from .control.base import KIND_USER, KINDS, BaselineLaw, ControllerContext, UserLaw, baseline_gains, load_user_controller
+from .control.base import (KIND_USER, KINDS, BaselineLaw, ControllerContext, UserLaw, baseline_gains,
+                           load_user_controller, user_controller_unimported)
 from .plant.dynamics import inertia
 from .control.hybrid import G_ALPHA, G_TAUMAX, HybridLaw, LawConfig, gain_check
 from .sim.loop import ClosedLoop, RunResult
@@ -61,8 +62,9 @@ def _trajectory(sc: Scenario) -> PaperTrajectory:
 
 
 def build_loop(sc: Scenario, variant: str, seed: int | None = None, duration: float | None = None,
-               on_chunk: Callable[[Record, int, int], None] | None = None) -> ClosedLoop:
-    """The closed loop a scenario describes for one variant (nothing is run)."""
+               on_chunk: Callable[[Record, int, int], None] | None = None, user_code: bool = True) -> ClosedLoop:
+    """The closed loop a scenario describes for one variant (nothing is run). ``user_code=False``: a user's
+    controller module is located but not imported, a zero-torque stand-in takes its place (``validate``)."""
     try:
         model = load_model(sc.model_path(), sc.plant.overrides())
         true = read_params(model)
@@ -79,7 +81,7 @@ def build_loop(sc: Scenario, variant: str, seed: int | None = None, duration: fl
         enc_kw = {k: x for k, x in sc.encoder.model_dump(exclude={"side"}).items() if x is not None}
         obs_kw = {k: x for k, x in sc.observer.model_dump().items() if x is not None}
         obs_cfg = ObserverConfig(**obs_kw)
-        law = _controller(sc, cc, bool(v.afb), model, true, traj, dt, obs_cfg)
+        law = _controller(sc, cc, bool(v.afb), model, true, traj, dt, obs_cfg, user_code)
         seed = sc.simulation.seed if seed is None else seed
         enc = Encoder(EncoderConfig(**enc_kw), n=2, seed=seed)
         obs = CascadedHGO(obs_cfg, n=2, dt=dt)
@@ -106,7 +108,7 @@ def _per_joint(v: object) -> np.ndarray | None:
 
 
 def _controller(sc: Scenario, cc: object, afb: bool, model: object, true: object, traj: PaperTrajectory,
-                dt: float, obs_cfg: ObserverConfig) -> "HybridLaw | BaselineLaw | UserLaw":
+                dt: float, obs_cfg: ObserverConfig, user_code: bool = True) -> "HybridLaw | BaselineLaw | UserLaw":
     """The controller ``controller.kind`` names, with its gains (docs/controllers.md, the gain rule)."""
     kind = cc.kind
     tau_max = torque_limits(model)
@@ -122,7 +124,8 @@ def _controller(sc: Scenario, cc: object, afb: bool, model: object, true: object
     if kind not in KINDS:
         ctx = ControllerContext(n=2, dt=dt, tau_max=tau_max, nominal=nominal, period=period,
                                 params=dict(cc.params or {}))
-        return load_user_controller(kind, ctx, sc.path.parent.resolve() if sc.path else None)
+        load = load_user_controller if user_code else user_controller_unimported
+        return load(kind, ctx, sc.path.parent.resolve() if sc.path else None)
     hyb = LawConfig(**cc.law_kwargs())
     rule = baseline_gains(np.asarray(hyb.Gamma1), np.asarray(hyb.Gamma2), np.asarray(hyb.Lambda), hyb.kappa,
                           hyb.delta0)

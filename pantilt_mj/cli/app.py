@@ -14,6 +14,7 @@ their targets and renamed into place together once the command is done.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import os
 import signal
@@ -27,6 +28,7 @@ import numpy as np
 
 from ..errors import UserError
 from ..output.files import Outputs
+from ..output.lock import Lock
 from ..output.report import format_attribution, format_robustness, format_tables, robustness_entry, robustness_files
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -108,6 +110,11 @@ def _top(args: argparse.Namespace) -> Path:
     if top.exists() and not top.is_dir():
         raise UserError(f"--out: {top} is a file, not a folder")
     return top
+
+
+def _lock(args: argparse.Namespace, folder: Path, what: str) -> None:
+    """Hold ``folder``'s lock until the command ends (output/lock.py: a second writer is refused, exit 2)."""
+    args.hold(Lock(folder, what))
 
 
 def _check_duration(args: argparse.Namespace, sc) -> None:  # noqa: ANN001
@@ -288,11 +295,12 @@ def cmd_run(args: argparse.Namespace) -> int:
     if variant not in sc.variants:
         raise UserError(f"--variant: {variant!r} is not in {sc.path} (has {', '.join(sc.variants)})")
     _check_viewer_flags(args)
-    _preflight(sc, [variant], args)
     out = _top(args) / sc.name / variant
-    outputs = Outputs(force=args.force)
+    _lock(args, out.parent, "run folder")
+    outputs = Outputs(force=args.force, root=_top(args))
     outputs.add(out / "metrics.json")
     _declare_recording(outputs, out / "run.rrd", args.no_record)
+    _preflight(sc, [variant], args)  # builds the controller: a user's module is imported only now
     with outputs:
         rec = _recorder(args, sc, outputs, out / "run.rrd", ["run"], variant)
         try:
@@ -398,18 +406,20 @@ def cmd_compare(args: argparse.Namespace) -> int:
     names = [sc.name for sc in scenarios]
     if len(set(names)) != len(names):
         raise UserError(f"scenario names must be unique in one compare, got {names}")
-    for sc in scenarios:
-        _preflight(sc, list(sc.variants), args)
     multi = len(scenarios) > 1
     top = _top(args)
     outs = {sc.name: top / sc.name for sc in scenarios}
-    outputs = Outputs(force=args.force)
+    for folder in [*outs.values(), *([top] if multi else [])]:
+        _lock(args, folder, "run folder")
+    outputs = Outputs(force=args.force, root=top)
     for sc in scenarios:
         out = outs[sc.name]
         outputs.add(out / "compare.json", *(out / v / "metrics.json" for v in sc.variants))
         _declare_recording(outputs, out / "compare.rrd", args.no_record)
     if multi:
         outputs.add(*_robustness_targets(top))
+    for sc in scenarios:  # builds the controllers: a user's module is imported only once the outputs are free
+        _preflight(sc, list(sc.variants), args)
     length = {sc.name: args.duration or sc.simulation.duration for sc in scenarios}
     progress = _Progress(sum(length[sc.name] * len(sc.variants) for sc in scenarios),
                          enabled=not args.no_progress and sys.stderr.isatty())
@@ -572,8 +582,8 @@ def cmd_validate(args: argparse.Namespace) -> int:
     for p in args.files:
         try:
             sc = _load(p)
-            for v in sc.variants:
-                build_loop(sc, v)  # builds plant, observer and law, and compiles the events over the whole run
+            for v in sc.variants:  # builds plant, observer and law, and compiles the events over the whole run;
+                build_loop(sc, v, user_code=args.import_code)  # a user's module found, imported only with --import
         except UserError as exc:  # report every bad file, not just the first
             print(f"error: {exc}", file=sys.stderr)
             failed += 1
@@ -605,9 +615,11 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         raise UserError("--workers: not with --scheduler (the running cluster has its own workers)")
     sweep = load_sweep(args.sweep)  # every point validated before anything runs
     out = Path(args.out) if args.out else Path("runs") / "sweeps" / Path(args.sweep).stem
+    _lock(args, out, "sweep store")
     store = open_store(out, sweep, resume=args.resume, force=args.force)
     try:
-        execute(sweep, store, workers=args.workers, scheduler=args.scheduler, progress=not args.no_progress)
+        execute(sweep, store, workers=args.workers, scheduler=args.scheduler, progress=not args.no_progress,
+                dashboard=args.dashboard)
     except UserError:
         store.discard_if_empty()  # e.g. no scheduler at --scheduler: leave no empty store behind
         raise
@@ -652,7 +664,8 @@ def cmd_linear(args: argparse.Namespace) -> int:
         raise UserError(f"--variant: {variant!r} is not in {sc.path} (has {', '.join(sc.variants)})")
     z_norm, j_hat = parse_z_norm(args.z_norm), (None if args.j_hat is None else parse_j_hat(args.j_hat))
     png = _top(args) / sc.name / "linear.png"
-    with Outputs(force=args.force) as outputs:
+    _lock(args, png.parent, "run folder")
+    with Outputs(force=args.force, root=_top(args)) as outputs:
         outputs.add(png)
         try:
             rep = report(sc, variant, z_norm, j_hat, args.delay_ticks, args.duration)
@@ -758,8 +771,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = command("validate", "check scenario files without running them",
                 "Check scenario files (schema, plant overrides, events over the whole run) without running "
-                "them; every file is checked and each error reported; exit 2 if any fails.")
+                "them; every file is checked and each error reported; exit 2 if any fails. A user's controller "
+                "('module:Name') is located, not imported, unless --import.")
     s.add_argument("files", nargs="+", metavar="SCENARIO", help=scenario_help)
+    s.add_argument("--import", dest="import_code", action="store_true",
+                   help="import a user's controller module ('module:Name' kinds) and build its class: this runs "
+                        "that module's code (without it, the module's file is only located)")
     s.set_defaults(func=cmd_validate)
 
     s = command("sweep", "run a sweep file's points on Dask and report the paired statistics",
@@ -771,6 +788,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--workers", type=POSITIVE_INT, metavar="N",
                    help="local worker processes, one run each at a time (default: one per core)")
     s.add_argument("--scheduler", metavar="ADDRESS", help="submit to a running Dask scheduler, tcp://HOST:PORT")
+    s.add_argument("--dashboard", action="store_true",
+                   help="serve the local cluster's Dask dashboard on a loopback port (printed; off by default)")
     s.add_argument("--resume", action="store_true", help="run only the rows the store is missing")
     s.add_argument("--force", action="store_true", help="replace the store (only once the new sweep is complete)")
     progress_flag(s)
@@ -834,7 +853,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
     try:
         args = build_parser().parse_args(argv)
-        return args.func(args)
+        with contextlib.ExitStack() as stack:  # the locks a command takes (_lock), released when it ends
+            args.hold = stack.enter_context
+            return args.func(args)
     except UserError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_USAGE

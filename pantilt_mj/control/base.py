@@ -39,7 +39,7 @@ from ..errors import UserError
 from .hybrid import G_TAUMAX, law_step
 
 __all__ = ["KINDS", "KindInfo", "control_step", "BaselineLaw", "ControllerContext", "UserController",
-           "load_user_controller", "KIND_HYBRID", "KIND_USER", "baseline_gains", "kind_keys"]
+           "load_user_controller", "find_user_module", "user_controller_unimported", "KIND_HYBRID", "KIND_USER", "baseline_gains", "kind_keys"]
 
 KIND_HYBRID = 0
 KIND_USER = -1  # a user's controller: the Python engine calls it between the tick's halves
@@ -272,6 +272,48 @@ class UserLaw:
         return ""
 
 
+class _NotImported:
+    """A stand-in for a user's controller that was found but not imported (``validate`` without ``--import``):
+    zero torque, so everything else of the loop can be built and checked."""
+
+    reads_acceleration = False
+
+    def __init__(self, n: int) -> None:
+        self.n = n
+
+    def reset(self) -> None:
+        pass
+
+    def step(self, k: int, est: np.ndarray, des: np.ndarray) -> np.ndarray:
+        return np.zeros(self.n)
+
+
+def find_user_module(spec: str, search: Path | None) -> Path:
+    """The file that ``"package.module:Name"`` would import, found without importing (running) anything.
+
+    Looks in ``search`` (the scenario's folder) first, then on ``sys.path``, the way the import system's
+    path finder does; a package's ``__init__.py`` is located, not run. One-line UserError when not found."""
+    from importlib.machinery import PathFinder
+
+    mod_name, _, cls_name = spec.partition(":")
+    if not mod_name or not cls_name.isidentifier() or not all(p.isidentifier() for p in mod_name.split(".")):
+        raise UserError(f"controller.kind: a user controller is 'package.module:Name', got {spec!r}")
+    locations: list[str] | None = ([str(search)] if search is not None else []) + [p for p in sys.path if p]
+    found = None
+    for part in mod_name.split("."):
+        found = PathFinder.find_spec(part, locations) if locations is not None else None
+        if found is None:
+            break
+        locations = list(found.submodule_search_locations or []) or None
+    if found is None:
+        if mod_name in sys.builtin_module_names:
+            raise UserError(f"controller.kind: {mod_name!r} is a built-in module, not a controller's file")
+        where = f" (looked in {search} and the installed packages)" if search else ""
+        raise UserError(f"controller.kind: no module {mod_name!r}{where}; nothing was imported")
+    origin = found.origin or next(iter(found.submodule_search_locations or []), "")
+    return Path(origin)
+
+
 def load_user_controller(spec: str, ctx: ControllerContext, search: Path | None) -> UserLaw:
     """``"package.module:Name"`` → the built controller; ``search``: a folder tried first (the scenario's)."""
     mod_name, _, cls_name = spec.partition(":")
@@ -302,3 +344,9 @@ def load_user_controller(spec: str, ctx: ControllerContext, search: Path | None)
     if not isinstance(impl, UserController):
         raise UserError(f"controller.kind: {spec} must have reads_acceleration, reset() and step(k, est, des)")
     return UserLaw(impl, ctx.n, ctx.tau_max)
+
+
+def user_controller_unimported(spec: str, ctx: ControllerContext, search: Path | None) -> UserLaw:
+    """``spec`` located (:func:`find_user_module`) but not imported: a zero-torque stand-in in its place."""
+    find_user_module(spec, search)
+    return UserLaw(_NotImported(ctx.n), ctx.n, ctx.tau_max)

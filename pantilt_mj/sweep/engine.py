@@ -130,10 +130,15 @@ def _main_thread() -> bool:
 class _Cluster:
     """A Dask client: on a new LocalCluster (``workers`` processes), or on the scheduler at ``address``."""
 
-    def __init__(self, workers: int | None, address: str | None) -> None:
+    def __init__(self, workers: int | None, address: str | None, dashboard: bool = False) -> None:
         from distributed import Client, LocalCluster
 
         self.cluster = None
+        if dashboard:
+            try:
+                import bokeh  # noqa: F401 - distributed serves its dashboard only with bokeh installed
+            except ImportError:
+                raise UserError("--dashboard: Dask's dashboard needs bokeh (pip install bokeh)") from None
         if address:
             try:
                 self.client = Client(address, timeout="10s")
@@ -149,12 +154,15 @@ class _Cluster:
                 with warnings.catch_warnings():  # the scheduler's HTTP endpoint on another loopback port:
                     warnings.filterwarnings("ignore", message="Port .* is already in use")  # harmless
                     self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                                host="127.0.0.1", dashboard_address=None,
+                                                host="127.0.0.1",
+                                                dashboard_address="127.0.0.1:0" if dashboard else None,
                                                 silence_logs=logging.ERROR)
             finally:
                 if old is not None:
                     signal.signal(signal.SIGINT, old)
             self.client = Client(self.cluster)
+            if dashboard:
+                print(f"dashboard: {self.client.dashboard_link}", file=sys.stderr)
 
     def threads(self) -> int:
         return max(1, sum(self.client.nthreads().values()))
@@ -199,9 +207,10 @@ class Executed:
 
 
 def execute(sweep: Sweep, store: Store, workers: int | None = None, scheduler: str | None = None,
-            progress: bool = True) -> Executed:
+            progress: bool = True, dashboard: bool = False) -> Executed:
     """Run every task missing from ``store``. KeyboardInterrupt propagates after the rows already
-    received are flushed to the store."""
+    received are flushed to the store. ``dashboard``: the LocalCluster's dashboard on a loopback port
+    (off by default)."""
     from distributed import as_completed
 
     t0 = time.perf_counter()
@@ -212,7 +221,7 @@ def execute(sweep: Sweep, store: Store, workers: int | None = None, scheduler: s
     if first is None:
         return stats
     bar = _progress(total, len(store.done), progress and sys.stderr.isatty())
-    cl = _Cluster(workers, scheduler)
+    cl = _Cluster(workers, scheduler, dashboard)
     stats.cluster_s = time.perf_counter() - t0
     try:
         stats.threads = cl.threads()

@@ -34,6 +34,7 @@ import pyarrow.parquet as pq
 from .. import __version__
 from ..errors import UserError
 from ..plant.model import JOINTS
+from ..output.lock import LOCK_NAME
 from ..output.report import write_json
 from .spec import Sweep, perturbation_columns
 
@@ -225,7 +226,10 @@ def _start(root: Path, sweep: Sweep) -> dict:
 def open_store(out: Path, sweep: Sweep, resume: bool, force: bool) -> Store:
     """The store to write ``sweep`` into, after the --resume / --force checks (one-line UserError)."""
     partial = out.with_name(out.name + ".partial")
-    exists = out.exists() and (not out.is_dir() or any(out.iterdir()))
+    try:
+        exists = out.exists() and (not out.is_dir() or any(p.name != LOCK_NAME for p in out.iterdir()))
+    except OSError as exc:  # a name too long, a folder that cannot be read
+        raise UserError(f"--out: {str(out)[:200]}: {exc.strerror or exc}") from None
     if exists and not (out / MANIFEST).is_file():
         raise UserError(f"{out}: exists and is not a sweep store (choose another --out)")
     if not exists:
