@@ -1,8 +1,8 @@
-"""The files that ship with the package: the pan-tilt model and the scenario library.
+"""The files that ship with the package: the pan-tilt model, the scenario library and the sweeps.
 
-In a source checkout they are ``models/`` and ``scenarios/`` at the repository's top
+In a source checkout they are ``models/``, ``scenarios/`` and ``sweeps/`` at the repository's top
 level; an installed package (``pip install .``, a wheel) carries the same folders as the
-resource packages ``pantilt_mj.models`` and ``pantilt_mj.scenarios`` (pyproject's
+resource packages ``pantilt_mj.models``, ``pantilt_mj.scenarios`` and ``pantilt_mj.sweeps`` (pyproject's
 ``package-dir`` maps them, nothing is copied or moved). Both are found with
 :mod:`importlib.resources`, which covers editable installs and wheels alike.
 """
@@ -12,9 +12,10 @@ from __future__ import annotations
 from importlib import resources
 from pathlib import Path
 
-from .errors import ScenarioError
+from .errors import ScenarioError, UserError
 
-__all__ = ["model_file", "scenario_dir", "shipped_scenarios", "resolve_scenario"]
+__all__ = ["model_file", "scenario_dir", "shipped_scenarios", "resolve_scenario", "sweep_dir", "shipped_sweeps",
+           "resolve_sweep"]
 
 
 def _shipped(package: str, checkout_folder: str, name: str) -> Path:
@@ -47,18 +48,37 @@ def shipped_scenarios() -> dict[str, Path]:
     return {p.stem: p for p in sorted(scenario_dir().glob("*.toml"))}
 
 
+def sweep_dir() -> Path:
+    """The shipped sweeps, ``sweeps/``."""
+    return _shipped("pantilt_mj.sweeps", "sweeps", "seeds.toml").parent
+
+
+def shipped_sweeps() -> dict[str, Path]:
+    """Name (file stem) → path of every shipped sweep file, sorted by name."""
+    return {p.stem: p for p in sorted(sweep_dir().glob("*.toml"))}
+
+
+def _resolve(arg: str | Path, lib: dict[str, Path], what: str, error: type[UserError]) -> Path:
+    p = Path(arg)
+    if p.exists() or len(p.parts) > 1:
+        return p
+    name = p.stem if p.suffix == ".toml" else p.name
+    if name in lib:
+        return lib[name]
+    raise error(f"{arg}: {what} file not found, and no shipped {what} of that name "
+                f"(shipped: {', '.join(lib) or 'none found'})")
+
+
 def resolve_scenario(arg: str | Path) -> Path:
     """A scenario argument as a file: a path that exists wins; a bare name is looked up in the library.
 
     ``paper`` and ``paper.toml`` both name ``scenarios/paper.toml`` when no such file is in
     the working directory. A miss is a one-line :class:`ScenarioError` listing the names.
     """
-    p = Path(arg)
-    if p.exists() or len(p.parts) > 1:
-        return p
-    lib = shipped_scenarios()
-    name = p.stem if p.suffix == ".toml" else p.name
-    if name in lib:
-        return lib[name]
-    raise ScenarioError(f"{arg}: scenario file not found, and no shipped scenario of that name "
-                        f"(shipped: {', '.join(lib)})")
+    return _resolve(arg, shipped_scenarios(), "scenario", ScenarioError)
+
+
+def resolve_sweep(arg: str | Path) -> Path:
+    """A sweep argument as a file, as :func:`resolve_scenario` does it: ``seeds`` names ``sweeps/seeds.toml``
+    when no such file is in the working directory; a miss is a one-line UserError listing the shipped ones."""
+    return _resolve(arg, shipped_sweeps(), "sweep", UserError)

@@ -10,7 +10,8 @@ import pytest
 
 from pantilt_mj.cli.app import main
 from pantilt_mj.errors import ScenarioError
-from pantilt_mj.library import model_file, resolve_scenario, scenario_dir, shipped_scenarios
+from pantilt_mj.errors import UserError
+from pantilt_mj.library import model_file, resolve_scenario, resolve_sweep, scenario_dir, shipped_scenarios, shipped_sweeps
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -27,6 +28,19 @@ def test_pyproject_ships_them_as_package_data():
     assert cfg["package-dir"]["pantilt_mj.scenarios"] == "scenarios"
     assert "*.xml" in cfg["package-data"]["pantilt_mj.models"]
     assert "*.toml" in cfg["package-data"]["pantilt_mj.scenarios"]
+    assert cfg["package-dir"]["pantilt_mj.sweeps"] == "sweeps" and "pantilt_mj.sweeps" in cfg["packages"]
+    assert "*.toml" in cfg["package-data"]["pantilt_mj.sweeps"]
+
+
+def test_a_name_finds_a_shipped_sweep_and_a_miss_lists_them(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    assert set(shipped_sweeps()) == {p.stem for p in (ROOT / "sweeps").glob("*.toml")} >= {"seeds", "observer"}
+    assert resolve_sweep("seeds") == resolve_sweep("seeds.toml") == shipped_sweeps()["seeds"]
+    with pytest.raises(UserError, match=r"sedes: sweep file not found.*shipped: .*seeds"):
+        resolve_sweep("sedes")
+    assert main(["sweep", "sedes"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "no shipped sweep of that name (shipped: " in err and "seeds" in err
 
 
 def test_a_name_finds_a_shipped_scenario_and_a_path_wins(tmp_path, monkeypatch):

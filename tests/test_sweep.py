@@ -284,8 +284,8 @@ values = [0.01, 0.015, 0.02, 0.03]
     assert set(t.column("status").to_pylist()) == {"completed"}
     assert read_manifest(out)["complete"]
     rep = json.loads((out / "report.json").read_text())
-    assert rep["ratios"]["afb"]["pairs"] == 4 * 6
-    assert (out / "report.csv").is_file() and (out / "ratio_afb_observer.eps2.png").is_file()
+    assert rep["pairs"]["afb"]["no_afb"]["pan_rms_e_deg"]["n"] == 4 * 6
+    assert (out / "report.csv").is_file() and (out / "ratio_afb_over_no_afb_observer.eps2.png").is_file()
     # the cluster's row equals an in-process run of the same task
     sweep = load_sweep(sw)
     task = next(_tasks(sweep, open_store(tmp_path / "fresh", sweep, False, False)))
@@ -333,9 +333,9 @@ def test_report_is_the_same_whatever_order_the_rows_finished_in(tmp_path: Path) 
         del rep["store"]
         reports.append(rep)
     assert reports[0] == reports[1]
-    s = reports[0]["ratios"]["afb"]["axes"]["pan"]["rms_e_deg"]
-    assert s["n"] == 12 and s["mean_ci"][0] < s["mean"] < s["mean_ci"][1]
-    assert reports[0]["sensitivity"]["afb"]["observer.eps1"]["pan"]["rms_e_deg"]["spread"] >= 0
+    s = reports[0]["pairs"]["afb"]["no_afb"]["pan_rms_e_deg"]
+    assert s["n"] == 12 and s["ci"][0] < s["ratio"] < s["ci"][1]
+    assert reports[0]["sensitivity"]["afb"]["no_afb"]["observer.eps1"]["pan_rms_e_deg"]["spread"] >= 0
 
 
 def test_resume_refuses_a_changed_base_scenario(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
@@ -359,3 +359,70 @@ def test_shipped_sweeps_validate(name: str) -> None:
         assert sweep.variants == ["afb", "no_afb", "afb_desired"]
     else:
         assert set(sweep.columns) == {"observer.eps1", "observer.eps2", "Upsilon_J"}
+
+
+def _short_sweep(tmp_path: Path, seeds: int = 2) -> Path:
+    return _sweep(tmp_path, f'variants = ["afb", "no_afb"]\nseeds = {seeds}\n'
+                            '[[axes]]\nkey = "simulation.duration"\nvalues = [0.4]\n'
+                            '[[axes]]\nkey = "events.0.at"\nvalues = [0.2]\n')
+
+
+def test_a_refused_run_is_a_failed_row_and_a_bug_is_not(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import pantilt_mj.runner
+    import pantilt_mj.sweep.engine as engine
+    from pantilt_mj.errors import UserError
+
+    sweep = load_sweep(_short_sweep(tmp_path))
+    task = next(_tasks(sweep, open_store(tmp_path / "store", sweep, False, False)))
+
+    def refused(*a: object, **k: object) -> None:
+        raise UserError("plant.m2: the model refuses 0")
+
+    with monkeypatch.context() as m:
+        m.setattr(pantilt_mj.runner, "run_variant", refused)
+        row = run_task(task)
+    assert row["status"] == "failed" and row["reason"] == "UserError: plant.m2: the model refuses 0"
+
+    def bug(m: dict) -> dict:
+        return m["no such key"]
+
+    monkeypatch.setattr(engine, "metric_row", bug)
+    with pytest.raises(KeyError, match="no such key"):
+        run_task(task)
+
+
+def test_a_bug_in_the_row_code_ends_the_sweep_keeping_the_rows(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                                capsys: pytest.CaptureFixture) -> None:
+    """On an in-process cluster (so the patched row code is the one the worker runs): the first two rows are
+    stored, the third task's KeyError ends the sweep as an internal error (exit 4) with its traceback."""
+    from distributed import LocalCluster
+
+    import pantilt_mj.sweep.engine as engine
+
+    real, calls = engine.metric_row, []
+
+    def third_breaks(m: dict) -> dict:
+        calls.append(1)
+        return real(m) if len(calls) <= 2 else m["no such key"]
+
+    monkeypatch.setattr(engine, "metric_row", third_breaks)
+    monkeypatch.setenv("PANTILT_MJ_SWEEP_FLUSH_S", "0")
+    sw, out = _short_sweep(tmp_path, seeds=3), tmp_path / "store"
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=":0") as cluster:
+        assert main(["sweep", str(sw), "--out", str(out), "--scheduler", cluster.scheduler_address,
+                     "--no-progress"]) == 4
+    err = capsys.readouterr().err
+    assert "Traceback" in err and "KeyError: 'no such key'" in err and "internal error" in err
+    assert f"2 of 6 rows kept in {out}" in err
+    t = read_rows(out)
+    assert t.num_rows == 2 and set(t.column("status").to_pylist()) == {"completed"}
+
+
+@pytest.mark.slow
+def test_a_successful_two_worker_sweep_prints_no_traceback(tmp_path: Path) -> None:
+    sw, out = _short_sweep(tmp_path, seeds=4), tmp_path / "store"
+    proc = subprocess.run([sys.executable, "-m", "pantilt_mj.cli", "sweep", str(sw), "--out", str(out),
+                           "--workers", "2", "--no-progress"], capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    assert "Traceback" not in proc.stderr and "ERROR" not in proc.stderr and "Error" not in proc.stderr, proc.stderr
+    assert read_rows(out).num_rows == 8 and "verdicts:" in proc.stdout

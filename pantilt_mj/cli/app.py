@@ -597,13 +597,14 @@ def cmd_estimators(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
+    from ..library import resolve_sweep
     from ..sweep.engine import execute
     from ..sweep.spec import load_sweep
     from ..sweep.store import open_store
 
     if args.workers is not None and args.scheduler:
         raise UserError("--workers: not with --scheduler (the running cluster has its own workers)")
-    sweep = load_sweep(args.sweep)  # every point validated before anything runs
+    sweep = load_sweep(resolve_sweep(args.sweep))  # every point validated before anything runs
     out = Path(args.out) if args.out else Path("runs") / "sweeps" / Path(args.sweep).stem
     store = open_store(out, sweep, resume=args.resume, force=args.force)
     try:
@@ -616,6 +617,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         print(f"interrupted: {len(store.done)} of {store.manifest['rows_expected']} rows kept in {where} "
               f"(--resume{' --force' if where != out else ''} continues)", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except Exception:  # a bug in the sweep's own code: main prints its traceback; the rows received are stored
+        print(f"{len(store.done)} of {store.manifest['rows_expected']} rows kept in {store.root}", file=sys.stderr)
+        raise
     from ..sweep.report import print_report
 
     print_report(store.close())
@@ -625,8 +629,18 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 def cmd_sweep_report(args: argparse.Namespace) -> int:
     from ..sweep.report import print_report
 
-    print_report(Path(args.dir))
+    print_report(Path(args.dir), args.baseline, args.pair)
     return 0
+
+
+def _pair(text: str) -> tuple[str, str]:
+    a, sep, b = text.partition(":")
+    if not (sep and a and b) or ":" in b:
+        raise ValueError
+    return a, b
+
+
+PAIR = _flag_type(_pair, "A:B, two variant names")
 
 
 def cmd_plant_check(args: argparse.Namespace) -> int:
@@ -766,7 +780,7 @@ def build_parser() -> argparse.ArgumentParser:
                 "Run every (point, variant, seed) of a sweep file on a Dask cluster (a LocalCluster on the "
                 "loopback interface by default), store the rows in DIR (a Parquet dataset), and print the "
                 "paired statistics of each variant against the baseline (docs/sweeps.md).")
-    s.add_argument("sweep", metavar="SWEEP", help="sweep TOML file")
+    s.add_argument("sweep", metavar="SWEEP", help="sweep TOML file, or the name of a shipped one (seeds, observer)")
     s.add_argument("--out", metavar="DIR", help="store folder (default runs/sweeps/<sweep file stem>)")
     s.add_argument("--workers", type=POSITIVE_INT, metavar="N",
                    help="local worker processes, one run each at a time (default: one per core)")
@@ -777,8 +791,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=cmd_sweep)
 
     s = command("sweep-report", "statistics, report.json/.csv and pictures of a sweep store",
-                "Print the paired statistics of a sweep store and write DIR/report.json, report.csv and PNGs.")
+                "Print the paired statistics and verdicts of a sweep store and write DIR/report.json, report.csv, "
+                "report.md and PNGs (docs/sweeps.md).")
     s.add_argument("dir", metavar="DIR", help="a store written by sweep")
+    s.add_argument("--baseline", metavar="V", help="the variant every other one is compared with (default the sweep's)")
+    s.add_argument("--pair", type=PAIR, action="append", default=[], metavar="A:B",
+                   help="also compare variant A with B (repeatable)")
     s.set_defaults(func=cmd_sweep_report)
 
     s = command("plant-check", "MuJoCo's friction against an independent Coulomb reference on a run's torque",

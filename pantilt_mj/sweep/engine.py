@@ -13,6 +13,15 @@ The point's scenario is the base file's TOML table with the point's overrides,
 validated by the same :class:`~pantilt_mj.scenario.schema.Scenario` model and run by
 the same :func:`pantilt_mj.runner.run_variant` as ``pantilt-mj run``, so a
 point's metrics equal that command's to the bit.
+
+Failures are rows, bugs are not: a run's own failure (it diverged, a user's
+controller failed, a value the model refuses: a :class:`UserError`) is a row
+with its status and reason, and so is a task that kills its workers (Dask's
+``KilledWorker``); any other exception is a bug in this code and ends the
+sweep with its traceback, after the rows already received are stored.
+Dask's own log lines while the cluster shuts down (a worker's
+``CommClosedError`` as the scheduler goes away) are silenced, but only
+once every result is in or the sweep is being stopped.
 """
 
 from __future__ import annotations
@@ -86,7 +95,8 @@ def _record(vr, path: Path, point: dict) -> None:  # noqa: ANN001 - runner.Varia
 
 
 def run_task(task: dict) -> dict:
-    """Run one (point, variant, seed) in this process; always a row (status "failed" on an exception).
+    """Run one (point, variant, seed) in this process: its row (status "failed" when the run is refused,
+    a UserError); any other exception propagates (a bug).
 
     ``task``: point, seed, variant, values (axis columns), plant (drawn values), scenario (the TOML
     table), base_path, base_text, record (a .rrd path or None).
@@ -104,7 +114,7 @@ def run_task(task: dict) -> dict:
         row.update(metric_row(vr.metrics))
         if task["record"]:
             _record(vr, Path(task["record"]), {"point": task["point"], **task["values"], **task["plant"]})
-    except Exception as exc:  # noqa: BLE001 - a failed point is a row, the sweep goes on
+    except UserError as exc:  # the run refused (a value, a user's controller): a failed row, the sweep goes on
         row.update(status="failed", reason=_one_line(exc))
     row["point_wall_s"] = time.perf_counter() - t0
     return row
@@ -160,11 +170,31 @@ class _Cluster:
         return max(1, sum(self.client.nthreads().values()))
 
     def close(self) -> None:
+        """Close the client and our LocalCluster, their shutdown log lines silenced (the workers', and the
+        nannies' and scheduler's in this process); a running cluster at ``--scheduler`` is left alone."""
+        if self.cluster is None:
+            self.client.close(timeout=10)
+            return
+        loggers = [logging.getLogger(n) for n in ("distributed", "tornado")]
+        levels = [lg.level for lg in loggers]
+        try:
+            self.client.run(_quiet_shutdown)
+        except Exception:  # noqa: BLE001 - a worker already gone: nothing to silence there
+            pass
+        for lg in loggers:
+            lg.setLevel(logging.CRITICAL)
         try:
             self.client.close(timeout=10)
+            self.cluster.close(timeout=10)
         finally:
-            if self.cluster is not None:
-                self.cluster.close(timeout=10)
+            for lg, lv in zip(loggers, levels):
+                lg.setLevel(lv)
+
+
+def _quiet_shutdown() -> None:
+    """Run on each worker before the cluster closes: its Dask log lines from then on are dropped."""
+    for name in ("distributed", "tornado"):
+        logging.getLogger(name).setLevel(logging.CRITICAL)
 
 
 def _progress(total: int, initial: int, enabled: bool):  # noqa: ANN202 - tqdm or None
@@ -176,14 +206,13 @@ def _progress(total: int, initial: int, enabled: bool):  # noqa: ANN202 - tqdm o
 
 
 def _row_of(fut, task: dict) -> dict:  # noqa: ANN001 - distributed.Future
-    """The future's row; an exception on the cluster's side (a worker lost too often) is a failed row."""
+    """The future's row; a task that killed its workers (KilledWorker) is a failed row; the task's own
+    exception (a bug in the row code) propagates with its traceback."""
+    from distributed import KilledWorker
+
     try:
         return fut.result()
-    except KeyboardInterrupt:
-        raise
-    except Exception as exc:  # noqa: BLE001 - e.g. distributed.KilledWorker
-        if "KeyboardInterrupt" in type(exc).__name__ or "RunInterrupted" in type(exc).__name__:
-            raise KeyboardInterrupt from None
+    except KilledWorker as exc:
         return {"point": task["point"], "seed": task["seed"], "variant": task["variant"], **task["values"],
                 **task["plant"], "status": "failed", "reason": _one_line(exc)}
 

@@ -1,13 +1,20 @@
-"""Paired statistics of a sweep store, as a table, ``report.json``, ``report.csv`` and PNG pictures.
+"""Paired statistics of a sweep store: a table and verdicts on stdout, ``report.json``, ``report.csv``,
+``report.md`` and PNG pictures.
 
-For each variant against the baseline, paired by (point, seed): the per-axis
-ratios variant / baseline of worst-case |e|, RMS e and RMS τ over the pairs
-where both runs completed — their mean and median with bootstrap 95 %
-confidence intervals (``scipy.stats.bootstrap``, BCa, seeded, so the report is
-deterministic), the win rate (ratio below 1) — and the failure rate
-(diverged, or failed to run) of each variant. For each swept key with two
-values or more, the mean ratio at each value (with its CI) and the spread of
-those means: how much that key moves the answer.
+A *comparison* is a pair of variants (A, B) — each variant against the
+baseline, and any ``--pair A:B`` — on one metric (per axis: worst |e|, RMS e,
+RMS τ; lower is better). Runs pair by (point, seed). A pair is *used* when
+both runs completed with finite positive values; otherwise it is left out
+and counted, never averaged silently: ``n_failed`` (either run failed: the
+controller raised, a value was refused), ``n_diverged`` (either diverged),
+``n_missing`` (a run not in the store yet), ``n_undefined`` (completed, but the
+metric is not a positive number). Over the used pairs: the geometric mean
+ratio A / B with its 95 % interval (:mod:`pantilt_mj.analysis.stats`: Student-t
+on the paired log-ratios, BCa from ``BCA_MIN_N`` pairs, none below ``MIN_N``;
+the method and n in every cell), the win rate (ratio below 1) and the
+absolute means of A and B. One verdict per comparison, corrected over all of
+the report's comparisons by Holm's method. For each swept key with two
+values or more, the same cell at each value, and the spread of those ratios.
 """
 
 from __future__ import annotations
@@ -15,133 +22,214 @@ from __future__ import annotations
 import csv
 import io
 import itertools
-import math
-import os
 import re
-import tempfile
-import warnings
+import textwrap
 from pathlib import Path
 
 import numpy as np
 
-from ..plant.model import JOINTS
+from ..analysis.stats import BCA_MIN_N, CONFIDENCE, MIN_N, holm, interval, log_ratios
+from ..errors import UserError
+from ..output.files import atomic_write_bytes
 from ..output.report import write_json
+from ..plant.model import JOINTS
+from .spec import key_unit
 from .store import read_manifest, read_rows
 
-__all__ = ["CRITERIA", "compute_report", "format_report", "print_report", "bootstrap_ci"]
+__all__ = ["CRITERIA", "compute_report", "format_report", "format_markdown", "print_report", "plot_report",
+           "metric_label", "comparisons"]
 
 CRITERIA = ("worst_e_deg", "rms_e_deg", "rms_tau")
-N_RESAMPLES = 4999
-BCA_MAX = 2000
-BOOTSTRAP_SEED = 20240601
-_CSV_FIELDS = ("kind", "variant", "axis", "criterion", "key", "value", "n", "mean", "mean_lo", "mean_hi",
-               "median", "median_lo", "median_hi", "win_rate", "spread")
+_CRITERION = {"worst_e_deg": ("worst |e|", "°"), "rms_e_deg": ("RMS e", "°"), "rms_tau": ("RMS τ", "N·m")}
+METRICS = tuple(f"{ax}_{c}" for ax in JOINTS for c in CRITERIA)
+_EXCLUDED = ("failed", "diverged", "missing", "undefined")
+_CSV_FIELDS = ("kind", "a", "b", "metric", "key", "value", "n", "n_diverged", "n_failed", "n_missing",
+               "n_undefined", "method", "ratio", "ci_lo", "ci_hi", "wins", "win_rate", "mean_a", "mean_b", "unit",
+               "verdict", "holds_after_holm", "runs", "diverged", "failed")
 
 
-def bootstrap_ci(x: np.ndarray, stat: str) -> tuple[float | None, float | None]:
-    """95 % bootstrap CI of ``stat`` ("mean" or "median") of ``x``; (None, None) when undefined.
-
-    BCa with N_RESAMPLES up to BCA_MAX samples; above, the percentile interval (BCa's jackknife
-    costs n² and its correction vanishes at large n) with fewer resamples (n × resamples ≤ ~2.5e7,
-    at least 999). Resamples go in batches of at most ~2e7 numbers."""
-    from scipy.stats import bootstrap
-
-    x = np.asarray(x, dtype=float)
-    if len(x) < 3 or np.all(x == x[0]):
-        return (None, None) if len(x) < 3 else (float(x[0]), float(x[0]))
-    fn = np.mean if stat == "mean" else np.median
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        small = len(x) <= BCA_MAX
-        res = bootstrap((x,), fn, n_resamples=N_RESAMPLES if small else max(999, 25_000_000 // len(x)),
-                        confidence_level=0.95, method="BCa" if small else "percentile",
-                        batch=max(1, min(N_RESAMPLES, 20_000_000 // len(x))),
-                        rng=np.random.default_rng(BOOTSTRAP_SEED), vectorized=True)
-    lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)
-    return (lo if math.isfinite(lo) else None, hi if math.isfinite(hi) else None)
+def metric_label(metric: str) -> str:
+    """``pan_rms_e_deg`` → "pan RMS e"."""
+    ax, _, c = metric.partition("_")
+    return f"{ax} {_CRITERION[c][0]}"
 
 
-def _summary(r: np.ndarray, medians: bool = True) -> dict:
-    out: dict[str, object] = {"n": int(len(r))}
-    if not len(r):
-        return out | {"mean": None, "mean_ci": [None, None], "median": None, "median_ci": [None, None],
-                      "win_rate": None}
-    out["mean"] = float(np.mean(r))
-    out["mean_ci"] = list(bootstrap_ci(r, "mean"))
-    if medians:
-        out["median"] = float(np.median(r))
-        out["median_ci"] = list(bootstrap_ci(r, "median"))
-    out["win_rate"] = float(np.mean(r < 1.0))
+def _unit(metric: str) -> str:
+    return _CRITERION[metric.partition("_")[2]][1]
+
+
+def comparisons(variants: list[str], baseline: str, pairs: list[tuple[str, str]]) -> list[tuple[str, str]]:
+    """Each variant over ``baseline``, then ``pairs`` (A over B), without repeats; a name not among
+    ``variants`` is a one-line UserError naming the flag."""
+    if baseline not in variants:
+        raise UserError(f"--baseline: {baseline!r} is not a variant of the sweep (has {', '.join(variants)})")
+    for a, b in pairs:
+        for v in (a, b):
+            if v not in variants:
+                raise UserError(f"--pair: {v!r} in {a}:{b} is not a variant of the sweep "
+                                f"(has {', '.join(variants)})")
+        if a == b:
+            raise UserError(f"--pair: {a}:{b} compares a variant with itself")
+    out: list[tuple[str, str]] = []
+    for p in [(v, baseline) for v in variants if v != baseline] + list(pairs):
+        if p not in out:
+            out.append(p)
     return out
 
 
-def _pairs(cols: dict, variant: str, baseline: str) -> tuple[np.ndarray, np.ndarray]:
-    """Row indices (of ``variant``, of ``baseline``) paired by (point, seed)."""
-    base = {(p, s): i for i, (p, s, v) in enumerate(zip(cols["point"], cols["seed"], cols["variant"]))
-            if v == baseline}
-    a, b = [], []
-    for i, (p, s, v) in enumerate(zip(cols["point"], cols["seed"], cols["variant"])):
-        if v == variant and (p, s) in base:
-            a.append(i)
-            b.append(base[(p, s)])
-    return np.asarray(a, dtype=int), np.asarray(b, dtype=int)
+class _Rows:
+    """The store's rows, indexed by (point, seed) and variant."""
+
+    def __init__(self, root: Path, manifest: dict) -> None:
+        table = read_rows(root, manifest)
+        self.cols = {n: table.column(n).to_pylist() for n in table.column_names}
+        self.num_rows = table.num_rows
+        self.keys = sorted({(p, s) for p, s in zip(self.cols["point"], self.cols["seed"])})
+        self.points = len({p for p, _ in self.keys})
+        at = {k: i for i, k in enumerate(self.keys)}
+        self.index: dict[str, np.ndarray] = {}
+        for i, (p, s, v) in enumerate(zip(self.cols["point"], self.cols["seed"], self.cols["variant"])):
+            self.index.setdefault(v, np.full(len(self.keys), -1))[at[(p, s)]] = i
+        self.status = np.asarray(self.cols["status"] + ["missing"], dtype=object)  # index -1: missing
+
+    def axis_values(self, column: str) -> list:
+        """Per (point, seed): the value of an axis column (the same for every variant of a point)."""
+        val: dict[int, object] = {}
+        for p, x in zip(self.cols["point"], self.cols[column]):
+            val.setdefault(p, x)
+        return [val[p] for p, _ in self.keys]
+
+    def metric(self, idx: np.ndarray, metric: str) -> np.ndarray:
+        col = np.asarray([np.nan if x is None else x for x in self.cols[metric]] + [np.nan], dtype=float)
+        return col[idx]
+
+    def pair(self, a: str, b: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Row indices of A and B per (point, seed) (-1: missing) and each key's class: "completed",
+        "failed", "diverged" or "missing" (the first that applies to either run, in that order)."""
+        none = np.full(len(self.keys), -1)
+        ia, ib = self.index.get(a, none), self.index.get(b, none)
+        sa, sb = self.status[ia], self.status[ib]
+        cls = np.full(len(self.keys), "completed", dtype=object)
+        for c in ("missing", "diverged", "failed"):
+            cls[(sa == c) | (sb == c)] = c
+        return ia, ib, cls
+
+
+def _cell(rows: _Rows, pair: tuple[np.ndarray, np.ndarray, np.ndarray], metric: str,
+          sel: np.ndarray | None = None) -> tuple[dict, np.ndarray]:
+    """One comparison cell over the keys ``sel`` (default all): the statistics and the used log-ratios."""
+    ia, ib, cls = pair
+    sel = np.ones(len(cls), bool) if sel is None else sel
+    va, vb = rows.metric(ia, metric), rows.metric(ib, metric)
+    ok = sel & (cls == "completed")
+    good = ok & np.isfinite(va) & np.isfinite(vb) & (va > 0) & (vb > 0)
+    d = log_ratios(va[good], vb[good])
+    iv = interval(d)
+    cell = {"n": iv.n, **{f"n_{c}": int(np.sum(sel & (cls == c))) for c in _EXCLUDED[:3]},
+            "n_undefined": int(np.sum(ok & ~good)), "method": iv.method, "ratio": iv.ratio, "ci": [iv.lo, iv.hi],
+            "wins": iv.wins, "win_rate": iv.win_rate,
+            "mean_a": float(np.mean(va[good])) if iv.n else None,
+            "mean_b": float(np.mean(vb[good])) if iv.n else None, "unit": _unit(metric)}
+    return cell, d
+
+
+def _excluded(cell: dict) -> str:
+    """"1 diverged, 2 failed" for the pairs a cell left out ("" when none)."""
+    return ", ".join(f"{cell[f'n_{c}']} {c}" for c in _EXCLUDED if cell[f"n_{c}"])
+
+
+def _verdict(a: str, b: str, metric: str, cell: dict, held: bool, m: int, unit: str) -> dict:
+    what = metric_label(metric)
+    left = _excluded(cell)
+    tail = f"; left out: {left}" if left else ""
+    if cell["ci"][0] is None:
+        v = "n too small"
+        text = f"{a} vs {b} on {what}: n too small ({cell['n']} {unit}, an interval needs {MIN_N}){tail}"
+        return {"a": a, "b": b, "metric": metric, "verdict": v, "holds_after_holm": None, "comparisons": m,
+                "text": text}
+    r = f"ratio {cell['ratio']:#.3g} [{cell['ci'][0]:#.3g}, {cell['ci'][1]:#.3g}] ({cell['method']}, n = {cell['n']})"
+    wins = f"{cell['wins']}/{cell['n']} {unit}"
+    if cell["ci"][0] <= 1.0 <= cell["ci"][1]:
+        v = "no difference shown"
+        text = f"no difference shown between {a} and {b} on {what}: {r}, {a} lower on {wins}"
+        held_key = None
+    else:
+        v = "better" if cell["ratio"] < 1 else "worse"
+        verb = "beats" if v == "better" else "loses to"
+        holm_text = "holds" if held else "does not hold"
+        text = f"{a} {verb} {b} on {what}: {r}, {a} lower on {wins}, {holm_text} after Holm correction over {m} " \
+               f"comparisons"
+        held_key = held
+    return {"a": a, "b": b, "metric": metric, "verdict": v, "holds_after_holm": held_key, "comparisons": m,
+            "text": text + tail}
 
 
 def _values(col: list) -> list:
     return sorted({v for v in col if v is not None}, key=lambda v: (isinstance(v, str), v))
 
 
-def compute_report(root: Path) -> dict:
-    """The report of the store at ``root`` (see the module docstring); also what report.json holds."""
+def axis_label(manifest: dict, column: str) -> str:
+    """An axis column with its unit: "observer.eps2 (s)"; tied keys with one unit share it."""
+    units = {key_unit(k) for k in manifest.get("axis_keys", {}).get(column, [column])}
+    unit = units.pop() if len(units) == 1 else ""
+    return f"{column} ({unit})" if unit else column
+
+
+def compute_report(root: Path, baseline: str | None = None, pairs: list[tuple[str, str]] | None = None) -> dict:
+    """The report of the store at ``root`` (see the module docstring); also what report.json holds.
+    ``baseline``: default the sweep's; ``pairs``: more (A, B) comparisons."""
     manifest = read_manifest(root)
-    table = read_rows(root, manifest)
-    cols = {name: table.column(name).to_pylist() for name in table.column_names}
-    baseline, variants = manifest["baseline"], manifest["variants"]
-    status = np.asarray(cols["status"], dtype=object)
+    rows = _Rows(root, manifest)
+    variants = manifest["variants"]
+    baseline = manifest["baseline"] if baseline is None else baseline
+    comps = comparisons(variants, baseline, pairs or [])
+    unit = "seeds" if rows.points <= 1 else "pairs"
     rep: dict[str, object] = {
         "store": str(root), "sweep_file": manifest["sweep_file"], "description": manifest.get("description", ""),
-        "baseline": baseline, "rows": table.num_rows, "rows_expected": manifest["rows_expected"],
-        "complete": table.num_rows >= manifest["rows_expected"], "git_commit": manifest["git_commit"],
-        "version": manifest["version"], "failures": {}, "ratios": {}, "sensitivity": {},
+        "baseline": baseline, "rows": rows.num_rows, "rows_expected": manifest["rows_expected"],
+        "complete": rows.num_rows >= manifest["rows_expected"], "git_commit": manifest["git_commit"],
+        "version": manifest["version"],
+        "statistics": {"estimate": "geometric mean of the paired ratios A / B (lower is better)",
+                       "confidence": CONFIDENCE, "methods": {
+                           "n too small": f"n < {MIN_N}: no interval",
+                           "t": f"{MIN_N} <= n < {BCA_MIN_N}: Student-t on the paired log-ratios",
+                           "BCa": f"n >= {BCA_MIN_N}: BCa bootstrap of the mean log-ratio (scipy, seeded)"},
+                       "correction": "Holm over every comparison of this report", "paired_by": "point and seed",
+                       "unit": unit},
+        "failures": {}, "pairs": {}, "verdicts": [], "sensitivity": {},
     }
-    var = np.asarray(cols["variant"], dtype=object)
+    status = np.asarray(rows.cols["status"], dtype=object)
+    var = np.asarray(rows.cols["variant"], dtype=object)
     for v in variants:
         mine = var == v
-        n = int(mine.sum())
-        rep["failures"][v] = {"runs": n,
-                              "diverged_rate": float(np.mean(status[mine] == "diverged")) if n else None,
-                              "failed_rate": float(np.mean(status[mine] == "failed")) if n else None}
-    axes_cols = [c for c in manifest["axis_columns"] if len(_values(cols[c])) >= 2]
-    for v in variants:
-        if v == baseline:
-            continue
-        ia, ib = _pairs(cols, v, baseline)
-        ok = (status[ia] == "completed") & (status[ib] == "completed") if len(ia) else np.zeros(0, bool)
-        ia, ib = ia[ok], ib[ok]
-        rep["ratios"][v] = {"pairs": int(len(ia)), "axes": {}}
-        rep["sensitivity"][v] = {}
-        ratio = {}
-        for ax, c in itertools.product(JOINTS, CRITERIA):
-            num = np.asarray([cols[f"{ax}_{c}"][i] for i in ia], dtype=float)
-            den = np.asarray([cols[f"{ax}_{c}"][i] for i in ib], dtype=float)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                r = num / den
-            good = np.isfinite(r)
-            ratio[(ax, c)] = (r[good], ia[good])
-            rep["ratios"][v]["axes"].setdefault(ax, {})[c] = _summary(r[good])
+        rep["failures"][v] = {"runs": int(mine.sum()), "diverged": int(np.sum(status[mine] == "diverged")),
+                              "failed": int(np.sum(status[mine] == "failed"))}
+    axes_cols = [c for c in manifest["axis_columns"] if len(_values(rows.cols[c])) >= 2]
+    samples: list[np.ndarray] = []
+    order: list[tuple[str, str, str, dict]] = []
+    for a, b in comps:
+        pair = rows.pair(a, b)
+        cells = {}
+        for metric in METRICS:
+            cells[metric], d = _cell(rows, pair, metric)
+            samples.append(d)
+            order.append((a, b, metric, cells[metric]))
+        rep["pairs"].setdefault(a, {})[b] = cells
+        sens: dict[str, object] = {}
         for key in axes_cols:
+            kv = rows.axis_values(key)
             per: dict[str, object] = {}
-            for ax, c in itertools.product(JOINTS, CRITERIA):
-                r, rows = ratio[(ax, c)]
-                kv = [cols[key][i] for i in rows]
-                levels = []
-                for val in _values(cols[key]):
-                    sel = np.asarray([x == val for x in kv], dtype=bool)
-                    levels.append({"value": val, **_summary(r[sel], medians=False)})
-                means = [lv["mean"] for lv in levels if lv["mean"] is not None]
-                per.setdefault(ax, {})[c] = {"levels": levels,
-                                             "spread": float(max(means) - min(means)) if means else None}
-            rep["sensitivity"][v][key] = per
+            for metric in METRICS:
+                levels = [{"value": val, **_cell(rows, pair, metric, np.asarray([x == val for x in kv]))[0]}
+                          for val in _values(rows.cols[key])]
+                r = [lv["ratio"] for lv in levels if lv["ratio"] is not None]
+                per[metric] = {"levels": levels, "spread": float(max(r) - min(r)) if r else None}
+            sens[key] = per
+        rep["sensitivity"].setdefault(a, {})[b] = sens
+    held = holm(samples, 1 - CONFIDENCE)
+    rep["verdicts"] = [_verdict(a, b, metric, cell, h, len(order), unit)
+                       for (a, b, metric, cell), h in zip(order, held)]
+    rep["axis_labels"] = {c: axis_label(manifest, c) for c in axes_cols}
     return rep
 
 
@@ -151,78 +239,98 @@ def _fmt(x: object, nd: int = 3) -> str:
 
 def _ci(lo_hi: list) -> str:
     lo, hi = lo_hi
-    return "[n/a]" if lo is None or hi is None else f"[{lo:.3f}, {hi:.3f}]"
+    return "n too small" if lo is None or hi is None else f"[{lo:.3f}, {hi:.3f}]"
+
+
+def _cells(rep: dict):  # noqa: ANN202 - iterator of (a, b, metric, cell)
+    for a, per in rep["pairs"].items():
+        for b, cells in per.items():
+            for metric, cell in cells.items():
+                yield a, b, metric, cell
+
+
+def _header(rep: dict) -> list[str]:
+    st = rep["statistics"]
+    return [f"Sweep {rep['sweep_file']}: {rep['rows']} of {rep['rows_expected']} rows"
+            + ("" if rep["complete"] else " (incomplete: --resume continues)"),
+            f"ratio = geometric mean of A / B paired by {st['paired_by']}, {st['confidence']:.0%} interval: "
+            f"{st['methods']['t']}; {st['methods']['BCa']}; {st['methods']['n too small']}; "
+            "win = A lower; left out = pairs with a run diverged / failed / missing"]
 
 
 def format_report(rep: dict) -> str:
-    """The report as text: headline ratios, failure rates, and which key moves the RMS-e ratio most."""
-    lines = [f"Sweep {rep['sweep_file']}: {rep['rows']} of {rep['rows_expected']} rows"
-             + ("" if rep["complete"] else " (incomplete: --resume continues)"),
-             f"ratios variant / {rep['baseline']}, paired by point and seed (completed pairs); "
-             "95 % bootstrap CIs; win = ratio below 1"]
-    head = f"{'variant':<14} {'axis':<5} {'criterion':<12} {'n':>5} {'mean':>7} {'95 % CI':>17} " \
-           f"{'median':>7} {'95 % CI':>17} {'win':>6}"
+    """The report as text: the table of every comparison, the verdicts, failures, and what moves RMS e most."""
+    lines = _header(rep)
+    head = (f"{'A / B':<26} {'metric':<15} {'n':>4} {'left out':>9} {'method':>6} {'ratio':>7} {'95 % CI':>17} "
+            f"{'win':>5} {'mean A':>9} {'mean B':>9}")
     lines += [head, "-" * len(head)]
-    for v, r in rep["ratios"].items():
-        for ax, crit in r["axes"].items():
-            for c, s in crit.items():
-                lines.append(f"{v:<14} {ax:<5} {c:<12} {s['n']:>5} {_fmt(s['mean']):>7} {_ci(s['mean_ci']):>17} "
-                             f"{_fmt(s.get('median')):>7} {_ci(s.get('median_ci', [None, None])):>17} "
-                             f"{_fmt(s['win_rate'], 2):>6}")
-    lines.append("failures: " + "; ".join(
-        f"{v} diverged {_fmt(f['diverged_rate'], 3)}, failed {_fmt(f['failed_rate'], 3)} of {f['runs']}"
-        for v, f in rep["failures"].items()))
-    for v, keys in rep["sensitivity"].items():
-        if not keys:
-            continue
-        lines.append(f"what moves {v}'s RMS-e ratio (spread of the per-value means, pan / tilt):")
-        order = sorted(keys, key=lambda k: -max(keys[k][ax]["rms_e_deg"]["spread"] or 0 for ax in JOINTS))
-        for k in order:
-            per = keys[k]
-            lvl = ", ".join(
-                f"{lv['value']}: {_fmt(lv['mean'])}/{_fmt(b['mean'])}"
-                for lv, b in zip(per["pan"]["rms_e_deg"]["levels"], per["tilt"]["rms_e_deg"]["levels"]))
-            lines.append(f"  {k:<24} spread {_fmt(per['pan']['rms_e_deg']['spread'])} / "
-                         f"{_fmt(per['tilt']['rms_e_deg']['spread'])}   means {lvl}")
+    for a, b, metric, s in _cells(rep):
+        left = sum(s[f"n_{c}"] for c in _EXCLUDED)
+        lines.append(f"{a + ' / ' + b:<26} {metric_label(metric):<15} {s['n']:>4} {left:>9} {s['method']:>6} "
+                     f"{_fmt(s['ratio']):>7} {_ci(s['ci']):>17} {_fmt(s['win_rate'], 2):>5} "
+                     f"{_fmt(s['mean_a'], 4):>9} {_fmt(s['mean_b'], 4):>9} {s['unit']}")
+    lines.append("verdicts:")
+    lines += [f"  {v['text']}" for v in rep["verdicts"]]
+    lines.append("runs: " + "; ".join(f"{v} {f['runs']} ({f['diverged']} diverged, {f['failed']} failed)"
+                                      for v, f in rep["failures"].items()))
+    for a, per in rep["sensitivity"].items():
+        for b, keys in per.items():
+            if not keys:
+                continue
+            lines.append(f"what moves {a} / {b} on RMS e (spread of the per-value ratios, pan / tilt):")
+            for k in sorted(keys, key=lambda k: -max(keys[k][f"{ax}_rms_e_deg"]["spread"] or 0 for ax in JOINTS)):
+                pan, tilt = keys[k]["pan_rms_e_deg"], keys[k]["tilt_rms_e_deg"]
+                lvl = ", ".join(f"{p['value']}: {_fmt(p['ratio'])}/{_fmt(t['ratio'])}"
+                                + (f" (left out {_excluded(p)})" if _excluded(p) else "")
+                                for p, t in zip(pan["levels"], tilt["levels"]))
+                lines.append(f"  {k:<24} spread {_fmt(pan['spread'])} / {_fmt(tilt['spread'])}   ratios {lvl}")
     return "\n".join(lines)
 
 
+def format_markdown(rep: dict, pictures: list[Path]) -> str:
+    """``report.md``: the verdicts, the comparison table and the pictures, ready to paste."""
+    st = rep["statistics"]
+    out = [f"# Sweep report: {Path(rep['sweep_file']).name}", ""]
+    if rep["description"]:
+        out += [rep["description"], ""]
+    out += [f"{rep['rows']} of {rep['rows_expected']} rows; package {rep['version']}, commit "
+            f"{rep['git_commit'][:12]}.", "",
+            f"Ratios are the geometric mean of A / B over runs paired by {st['paired_by']} (lower is better); "
+            f"{st['confidence']:.0%} intervals: {st['methods']['t']}; {st['methods']['BCa']}; "
+            f"{st['methods']['n too small']}. Pairs where a run diverged, failed or is missing are left out and "
+            f"counted. Verdicts: {st['correction']} ({len(rep['verdicts'])}).", "", "## Verdicts", ""]
+    out += [f"- {v['text']}" for v in rep["verdicts"]]
+    out += ["", "## Comparisons", "",
+            "| A | B | metric | n | diverged | failed | missing | method | ratio | 95 % CI | win rate | mean A | "
+            "mean B |", "|---|---|---|---:|---:|---:|---:|---|---:|---|---:|---:|---:|"]
+    for a, b, metric, s in _cells(rep):
+        out.append(f"| {a} | {b} | {metric_label(metric)} | {s['n']} | {s['n_diverged']} | {s['n_failed']} | "
+                   f"{s['n_missing']} | {s['method']} | {_fmt(s['ratio'])} | {_ci(s['ci'])} | "
+                   f"{_fmt(s['win_rate'], 2)} | {_fmt(s['mean_a'], 4)} {s['unit']} | {_fmt(s['mean_b'], 4)} {s['unit']} |")
+    out += ["", "## Runs", "", "| variant | runs | diverged | failed |", "|---|---:|---:|---:|"]
+    out += [f"| {v} | {f['runs']} | {f['diverged']} | {f['failed']} |" for v, f in rep["failures"].items()]
+    if pictures:
+        out += ["", "## Pictures", ""] + [f"![{p.stem}]({p.name})" for p in pictures]
+    return "\n".join(out) + "\n"
+
+
 def _csv_rows(rep: dict) -> list[dict]:
-    rows = []
-    for v, r in rep["ratios"].items():
-        for ax, crit in r["axes"].items():
-            for c, s in crit.items():
-                rows.append({"kind": "ratio", "variant": v, "axis": ax, "criterion": c, "n": s["n"],
-                             "mean": s["mean"], "mean_lo": s["mean_ci"][0], "mean_hi": s["mean_ci"][1],
-                             "median": s.get("median"), "median_lo": s.get("median_ci", [None])[0],
-                             "median_hi": s.get("median_ci", [None, None])[1], "win_rate": s["win_rate"]})
-    for v, f in rep["failures"].items():
-        rows.append({"kind": "diverged_rate", "variant": v, "n": f["runs"], "mean": f["diverged_rate"]})
-        rows.append({"kind": "failed_rate", "variant": v, "n": f["runs"], "mean": f["failed_rate"]})
-    for v, keys in rep["sensitivity"].items():
-        for k, per in keys.items():
-            for ax, crit in per.items():
-                for c, s in crit.items():
-                    rows.append({"kind": "spread", "variant": v, "axis": ax, "criterion": c, "key": k,
-                                 "spread": s["spread"]})
-                    for lv in s["levels"]:
-                        rows.append({"kind": "level", "variant": v, "axis": ax, "criterion": c, "key": k,
-                                     "value": lv["value"], "n": lv["n"], "mean": lv["mean"],
-                                     "mean_lo": lv["mean_ci"][0], "mean_hi": lv["mean_ci"][1],
-                                     "win_rate": lv["win_rate"]})
+    def cell(kind: str, a: str, b: str, metric: str, s: dict, **extra: object) -> dict:
+        return {"kind": kind, "a": a, "b": b, "metric": metric, **{k: s[k] for k in (
+            "n", "n_diverged", "n_failed", "n_missing", "n_undefined", "method", "ratio", "wins", "win_rate",
+            "mean_a", "mean_b", "unit")}, "ci_lo": s["ci"][0], "ci_hi": s["ci"][1], **extra}
+
+    verdicts = {(v["a"], v["b"], v["metric"]): v for v in rep["verdicts"]}
+    rows = [cell("pair", a, b, m, s, verdict=verdicts[(a, b, m)]["verdict"],
+                 holds_after_holm=verdicts[(a, b, m)]["holds_after_holm"]) for a, b, m, s in _cells(rep)]
+    rows += [{"kind": "runs", "a": v, **f} for v, f in rep["failures"].items()]
+    for a, per in rep["sensitivity"].items():
+        for b, keys in per.items():
+            for k, metrics in keys.items():
+                for m, s in metrics.items():
+                    rows.append({"kind": "spread", "a": a, "b": b, "metric": m, "key": k, "ratio": s["spread"]})
+                    rows += [cell("level", a, b, m, lv, key=k, value=lv["value"]) for lv in s["levels"]]
     return rows
-
-
-def _write_atomic(path: Path, data: bytes) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def _write_csv(path: Path, rep: dict) -> None:
@@ -230,7 +338,7 @@ def _write_csv(path: Path, rep: dict) -> None:
     w = csv.DictWriter(buf, fieldnames=_CSV_FIELDS, lineterminator="\n")
     w.writeheader()
     w.writerows(_csv_rows(rep))
-    _write_atomic(path, buf.getvalue().encode())
+    atomic_write_bytes(path, buf.getvalue().encode())
 
 
 def _safe(name: str) -> str:
@@ -240,98 +348,154 @@ def _safe(name: str) -> str:
 def _savefig(fig, path: Path) -> None:  # noqa: ANN001 - matplotlib Figure
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110)
-    _write_atomic(path, buf.getvalue())
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def _log_ticks(axis, lo: float, hi: float) -> None:  # noqa: ANN001 - a matplotlib Axis
+    """Readable ticks on a log axis spanning [lo, hi]: 1-2-5 labels over a wide span, a few evenly spaced
+    round values over a narrow one (a ratio of 0.98-1.05), as plain numbers; minor ticks unlabelled."""
+    from matplotlib.ticker import FixedLocator, FuncFormatter, LogLocator, MaxNLocator, NullFormatter, NullLocator
+
+    if hi / lo >= 4:
+        axis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+    else:
+        axis.set_major_locator(FixedLocator([t for t in MaxNLocator(5).tick_values(lo, hi) if t > 0]))
+        axis.set_minor_locator(NullLocator())
+    axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:.4g}"))
+    axis.set_minor_formatter(NullFormatter())
+
+
+def _methods(cells: list[dict]) -> str:
+    used = sorted({c["method"] for c in cells})
+    ns = [c["n"] for c in cells]
+    return f"{' / '.join(used)}, n = {min(ns)}-{max(ns)}" if min(ns) != max(ns) else f"{' / '.join(used)}, n = {ns[0]}"
+
+
+def _caption(fig, text: str) -> None:  # noqa: ANN001
+    fig.text(0.01, 0.01, "\n".join(textwrap.wrap(text, 110)), fontsize=7.5, va="bottom", ha="left")
 
 
 def plot_report(rep: dict, root: Path) -> list[Path]:
-    """PNGs beside the store: the RMS-e ratio against each swept key (mean, 95 % CI band), and a heatmap
-    of the mean ratio over each pair of swept keys (averaged over the others). Returns the files."""
+    """PNGs beside the store, per comparison: the RMS-e ratio against each swept key (geometric mean and 95 %
+    interval per value, cells with left-out pairs marked), and a heatmap over each pair of swept keys
+    (averaged over seeds and the other keys). Returns the files."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     out = []
-    for v, keys in rep["sensitivity"].items():
-        for k, per in keys.items():
-            fig, axp = plt.subplots(figsize=(6, 4))
-            levels = per["pan"]["rms_e_deg"]["levels"]
-            xs = [lv["value"] for lv in levels]
-            numeric = all(isinstance(x, (int, float)) for x in xs)
-            pos = np.asarray(xs, dtype=float) if numeric else np.arange(len(xs), dtype=float)
-            for ax in JOINTS:
-                lv = per[ax]["rms_e_deg"]["levels"]
-                m = np.asarray([x["mean"] if x["mean"] is not None else np.nan for x in lv], dtype=float)
-                lo = np.asarray([x["mean_ci"][0] if x["mean_ci"][0] is not None else np.nan for x in lv], float)
-                hi = np.asarray([x["mean_ci"][1] if x["mean_ci"][1] is not None else np.nan for x in lv], float)
-                line, = axp.plot(pos, m, marker="o", label=ax)
-                axp.fill_between(pos, lo, hi, color=line.get_color(), alpha=0.2, linewidth=0)
-            axp.axhline(1.0, color="grey", linestyle="--", linewidth=1)
-            if numeric and min(pos) > 0 and max(pos) / min(pos) >= 10:
-                axp.set_xscale("log")
-            if not numeric:
-                axp.set_xticks(pos, [str(x) for x in xs], rotation=30, ha="right")
-            axp.set_xlabel(k)
-            axp.set_ylabel(f"RMS e ratio {v} / {rep['baseline']}")
-            axp.set_title(f"{v} / {rep['baseline']} against {k} (mean, 95 % CI)")
-            axp.legend()
-            fig.tight_layout()
-            path = root / f"ratio_{_safe(v)}_{_safe(k)}.png"
-            _savefig(fig, path)
-            plt.close(fig)
-            out.append(path)
-    return out + _heatmaps(rep, root, plt)
-
-
-def _heatmaps(rep: dict, root: Path, plt) -> list[Path]:  # noqa: ANN001 - matplotlib.pyplot
-    table = read_rows(root)
-    cols = {n: table.column(n).to_pylist() for n in table.column_names}
-    status = np.asarray(cols["status"], dtype=object)
-    out = []
-    for v, keys in rep["sensitivity"].items():
-        ia, ib = _pairs(cols, v, rep["baseline"])
-        ok = (status[ia] == "completed") & (status[ib] == "completed") if len(ia) else np.zeros(0, bool)
-        ia, ib = ia[ok], ib[ok]
-        for k1, k2 in itertools.combinations(list(keys), 2):
-            v1, v2 = _values(cols[k1]), _values(cols[k2])
-            fig, axs = plt.subplots(1, len(JOINTS), figsize=(5.2 * len(JOINTS), 4.2))
-            for axp, ax in zip(np.atleast_1d(axs), JOINTS):
-                num = np.asarray([cols[f"{ax}_rms_e_deg"][i] for i in ia], float)
-                den = np.asarray([cols[f"{ax}_rms_e_deg"][i] for i in ib], float)
-                r = num / den
-                a1 = [cols[k1][i] for i in ia]
-                a2 = [cols[k2][i] for i in ia]
-                grid = np.full((len(v2), len(v1)), np.nan)
-                for i, x1 in enumerate(v1):
-                    for j, x2 in enumerate(v2):
-                        sel = np.asarray([p == x1 and q == x2 for p, q in zip(a1, a2)], dtype=bool)
-                        if sel.any():
-                            grid[j, i] = float(np.mean(r[sel]))
-                im = axp.imshow(grid, origin="lower", cmap="RdBu_r", vmin=0.0, vmax=2.0, aspect="auto")
-                for i in range(len(v1)):
-                    for j in range(len(v2)):
-                        if np.isfinite(grid[j, i]):
-                            axp.text(i, j, f"{grid[j, i]:.2f}", ha="center", va="center", fontsize=8)
-                axp.set_xticks(range(len(v1)), [f"{x:g}" if isinstance(x, float) else str(x) for x in v1])
-                axp.set_yticks(range(len(v2)), [f"{x:g}" if isinstance(x, float) else str(x) for x in v2])
-                axp.set_xlabel(k1)
-                axp.set_ylabel(k2)
-                axp.set_title(f"{ax}: RMS e {v} / {rep['baseline']}")
-                fig.colorbar(im, ax=axp)
-            fig.tight_layout()
-            path = root / f"heatmap_{_safe(v)}_{_safe(k1)}_{_safe(k2)}.png"
-            _savefig(fig, path)
-            plt.close(fig)
-            out.append(path)
+    labels = rep["axis_labels"]
+    rows = _Rows(root, read_manifest(root))
+    for a, per in rep["sensitivity"].items():
+        for b, keys in per.items():
+            for k in keys:
+                out.append(_ratio_plot(plt, rep, a, b, k, keys[k], labels[k], root))
+            for k1, k2 in itertools.combinations(list(keys), 2):
+                out.append(_heatmap(plt, rep, rows, a, b, k1, k2, root))
     return out
 
 
-def print_report(root: Path) -> dict:
-    """Compute, print, and write report.json, report.csv and the PNGs of the store at ``root``."""
-    rep = compute_report(root)
+def _ratio_plot(plt, rep: dict, a: str, b: str, k: str, per: dict, xlabel: str, root: Path) -> Path:  # noqa: ANN001
+    from matplotlib.ticker import NullFormatter
+
+    fig, axp = plt.subplots(figsize=(6.4, 4.6))
+    xs = [lv["value"] for lv in per["pan_rms_e_deg"]["levels"]]
+    numeric = all(isinstance(x, (int, float)) for x in xs)
+    pos = np.asarray(xs, dtype=float) if numeric else np.arange(len(xs), dtype=float)
+    cells = []
+    marked = False
+    for ax in JOINTS:
+        lv = per[f"{ax}_rms_e_deg"]["levels"]
+        cells += lv
+        m = np.asarray([np.nan if x["ratio"] is None else x["ratio"] for x in lv], float)
+        lo = np.asarray([np.nan if x["ci"][0] is None else x["ci"][0] for x in lv], float)
+        hi = np.asarray([np.nan if x["ci"][1] is None else x["ci"][1] for x in lv], float)
+        line, = axp.plot(pos, m, marker="o", label=ax)
+        axp.fill_between(pos, lo, hi, color=line.get_color(), alpha=0.2, linewidth=0)
+        for x, y, c in zip(pos, m, lv):
+            left = _excluded(c)
+            if left or c["ci"][0] is None:
+                marked = True
+                axp.plot([x], [y if np.isfinite(y) else 1.0], marker="x", color="red", markersize=9, mew=2)
+                axp.annotate(f"n {c['n']}" + (f", {left}" if left else ""), (x, y if np.isfinite(y) else 1.0),
+                             textcoords="offset points", xytext=(4, 6), fontsize=7, color="red")
+    axp.axhline(1.0, color="grey", linestyle="--", linewidth=1)
+    axp.set_yscale("log")
+    axp.margins(x=0.1, y=0.08)
+    _log_ticks(axp.yaxis, *axp.get_ylim())
+    if numeric and min(pos) > 0 and max(pos) / min(pos) >= 10:
+        axp.set_xscale("log")
+        axp.set_xticks(pos, [f"{x:g}" for x in xs])
+        axp.xaxis.set_minor_formatter(NullFormatter())
+    if not numeric:
+        axp.set_xticks(pos, [str(x) for x in xs], rotation=30, ha="right")
+    axp.set_xlabel(xlabel)
+    axp.set_ylabel(f"RMS e ratio {a} / {b}")
+    axp.set_title("\n".join(textwrap.wrap(f"{a} / {b}: RMS position error against {k}", 60)), fontsize=10)
+    axp.legend(title="axis", fontsize=8, loc="best")
+    others = [o for o in rep["axis_labels"] if o != k]
+    over = "the seeds" + (f" and the other swept keys ({', '.join(others)})" if others else "")
+    _caption(fig, f"Geometric mean of the paired ratios at each value, over {over}, "
+                  f"with its 95 % interval ({_methods(cells)}). Below 1: {a} better."
+                  + (" Red ✕: a value with pairs left out (diverged, failed, missing) or too few for an interval."
+                     if marked else ""))
+    fig.tight_layout(rect=(0, 0.1, 1, 1))
+    path = root / f"ratio_{_safe(a)}_over_{_safe(b)}_{_safe(k)}.png"
+    _savefig(fig, path)
+    plt.close(fig)
+    return path
+
+
+def _heatmap(plt, rep: dict, rows: _Rows, a: str, b: str, k1: str, k2: str, root: Path) -> Path:  # noqa: ANN001
+    """A per-axis grid of the RMS-e ratio over (k1, k2), computed from the rows per cell."""
+    from matplotlib.colors import LogNorm
+    from matplotlib.ticker import NullLocator
+
+    pair = rows.pair(a, b)
+    c1, c2 = rows.axis_values(k1), rows.axis_values(k2)
+    v1, v2 = _values(rows.cols[k1]), _values(rows.cols[k2])
+    others = [k for k in rep["axis_labels"] if k not in (k1, k2)]
+    fig, axs = plt.subplots(1, len(JOINTS), figsize=(5.6 * len(JOINTS), 4.9))
+    cells = []
+    for axp, ax in zip(np.atleast_1d(axs), JOINTS):
+        grid = np.full((len(v2), len(v1)), np.nan)
+        for (i, x1), (j, x2) in itertools.product(enumerate(v1), enumerate(v2)):
+            sel = np.asarray([p == x1 and q == x2 for p, q in zip(c1, c2)], dtype=bool)
+            c, _ = _cell(rows, pair, f"{ax}_rms_e_deg", sel)
+            cells.append(c)
+            if c["ratio"] is not None:
+                grid[j, i] = c["ratio"]
+            left = _excluded(c)
+            text = ("n/a" if c["ratio"] is None else f"{c['ratio']:.2f}") + (f"\n{left}" if left else "")
+            axp.text(i, j, text, ha="center", va="center", fontsize=7, color="red" if left else "black")
+        im = axp.imshow(grid, origin="lower", cmap="RdBu_r", norm=LogNorm(vmin=0.5, vmax=2.0), aspect="auto")
+        axp.set_xticks(range(len(v1)), [f"{x:g}" if isinstance(x, float) else str(x) for x in v1])
+        axp.set_yticks(range(len(v2)), [f"{x:g}" if isinstance(x, float) else str(x) for x in v2])
+        axp.set_xlabel(rep["axis_labels"][k1])
+        axp.set_ylabel(rep["axis_labels"][k2])
+        axp.set_title(f"{ax}: RMS e ratio {a} / {b}", fontsize=10)
+        cb = fig.colorbar(im, ax=axp)
+        cb.set_ticks([0.5, 0.7, 1.0, 1.4, 2.0], labels=["0.5", "0.7", "1", "1.4", "2"])
+        cb.ax.yaxis.set_minor_locator(NullLocator())
+    over = "the seeds" + (f" and the other swept keys ({', '.join(others)})" if others else "")
+    _caption(fig, f"Each cell: geometric mean of the paired RMS-e ratios {a} / {b}, averaged over {over} "
+                  f"({_methods(cells)}); blue: {a} better, colour scale clipped to 0.5-2. Red text: pairs left out.")
+    fig.tight_layout(rect=(0, 0.08, 1, 1))
+    path = root / f"heatmap_{_safe(a)}_over_{_safe(b)}_{_safe(k1)}_{_safe(k2)}.png"
+    _savefig(fig, path)
+    plt.close(fig)
+    return path
+
+
+def print_report(root: Path, baseline: str | None = None, pairs: list[tuple[str, str]] | None = None) -> dict:
+    """Compute, print, and write report.json, report.csv, report.md and the PNGs of the store at ``root``."""
+    rep = compute_report(root, baseline, pairs)
     print(format_report(rep))
     write_json(root / "report.json", rep)
     _write_csv(root / "report.csv", rep)
-    files = [root / "report.json", root / "report.csv", *plot_report(rep, root)]
+    pictures = plot_report(rep, root)
+    atomic_write_bytes(root / "report.md", format_markdown(rep, pictures).encode())
+    files = [root / "report.json", root / "report.csv", root / "report.md", *pictures]
     print("wrote " + ", ".join(str(f) for f in files))
     return rep

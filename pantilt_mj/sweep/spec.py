@@ -40,6 +40,7 @@ import hashlib
 import itertools
 import json
 import math
+import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -52,7 +53,7 @@ from ..errors import ScenarioError, UserError
 from ..plant.model import JOINTS, load_model, read_params
 from ..scenario.schema import Scenario, _format, scenario_from_dict
 
-__all__ = ["Axis", "SweepFile", "Point", "Sweep", "load_sweep", "PERTURBED", "perturbation_columns"]
+__all__ = ["Axis", "SweepFile", "Point", "Sweep", "load_sweep", "PERTURBED", "perturbation_columns", "key_unit"]
 
 # Plant parameters the perturbation draws, in draw order (per-joint ones per joint).
 PERTURBED = ("J", "Fs", "Fv", "m1", "m2", "l1", "l2")
@@ -64,6 +65,36 @@ _AXES_STREAM = 0xA4E5
 def perturbation_columns() -> list[str]:
     """Column names of the drawn plant values: ``plant.J.pan`` … ``plant.l2``."""
     return [f"plant.{p}.{j}" for p in _PER_JOINT for j in JOINTS] + [f"plant.{p}" for p in PERTURBED[3:]]
+
+
+# the unit symbols the scenario schema's descriptions use ("eq (2), s", "motor inertia, kg·m², per joint")
+_UNITS = {"s", "Hz", "kg", "m", "rad", "counts", "N·m", "kg·m²", "N·m·s/rad", "N·m/rad", "N·m·s²/rad", "1/s", "1/s²"}
+
+
+def key_unit(key: str) -> str:
+    """The unit of a dotted scenario key, read from the scenario schema's field description ("" if none):
+    ``observer.eps1`` → "s", ``controller.Upsilon.0`` → "" (eq 24's gain has mixed units), ``plant.J`` → "kg·m²"."""
+    from pydantic import BaseModel
+
+    from ..sim.events import EVENT_CLASSES
+
+    models: list[type[BaseModel]] = [Scenario]
+    desc, prev = None, ""
+    for part in key.split("."):
+        if part.isdigit() or prev == "variants":  # a list index, a variant's name
+            prev = part
+            continue
+        fields = [f for m in models for name, f in m.model_fields.items()
+                  if part == name or part in getattr(f.validation_alias, "choices", ())]
+        if not fields:
+            return ""
+        desc, prev = fields[0].description or "", part
+        args = [fields[0].annotation, *getattr(fields[0].annotation, "__args__", ())]
+        nested = [a for t in args for a in (t, *getattr(t, "__args__", ()))]
+        models = list(EVENT_CLASSES) if part == "events" else \
+            [t for t in nested if isinstance(t, type) and issubclass(t, BaseModel)]
+    text = re.sub(r"\([^)]*\)", "", desc or "")
+    return next((u for u in (x.strip() for x in re.split(r"[,;]", text)) if u in _UNITS), "")
 
 
 Scalar = Union[bool, int, float, str]

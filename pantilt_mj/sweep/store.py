@@ -191,6 +191,7 @@ def _new_manifest(sweep: Sweep) -> dict:
         "seeds": sorted({p.seed for p in sweep.points}),
         "points": len({p.point for p in sweep.points}),
         "axis_columns": sweep.columns,
+        "axis_keys": {ax.column: ax.keys for ax in sweep.spec.axes},
         "plant_perturbation": sweep.spec.plant_perturbation,
         "rows_expected": len(sweep.points) * len(sweep.variants), "rows_done": 0, "complete": False,
     }
