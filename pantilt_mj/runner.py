@@ -21,11 +21,11 @@ from .errors import UserError
 from .sim.events import compile_events, event_records, needs_noise
 from .control.base import KIND_USER, KINDS, BaselineLaw, ControllerContext, UserLaw, baseline_gains, load_user_controller
 from .plant.dynamics import inertia
-from .control.hybrid import G_ALPHA, G_TAUMAX, HybridLaw, LawConfig, gain_check
+from .control.hybrid import G_ALPHA, HybridLaw, LawConfig, gain_check
 from .sim.loop import ClosedLoop, RunResult
-from .sim.metrics import compute_metrics, window_metrics
+from .sim.metrics import compute_metrics, signal_metrics, window_metrics
 from .sensing.observer import CascadedHGO, ObserverConfig
-from .plant.model import cogging_params, load_model, read_params, torque_limits
+from .plant.model import Plant, cogging_params, load_model, torque_limits
 from .sim.record import Record
 from .scenario.schema import Scenario, wrap
 from .trajectory import PaperTrajectory
@@ -65,7 +65,8 @@ def build_loop(sc: Scenario, variant: str, seed: int | None = None, duration: fl
     """The closed loop a scenario describes for one variant (nothing is run)."""
     try:
         model = load_model(sc.model_path(), sc.plant.overrides())
-        true = read_params(model)
+        plant = Plant(model)
+        true = plant.true
         traj = _trajectory(sc)
         dt = 1.0 / sc.simulation.control_rate
         T_run = sc.simulation.duration if duration is None else duration
@@ -83,10 +84,10 @@ def build_loop(sc: Scenario, variant: str, seed: int | None = None, duration: fl
         seed = sc.simulation.seed if seed is None else seed
         enc = Encoder(EncoderConfig(**enc_kw), n=2, seed=seed)
         obs = CascadedHGO(obs_cfg, n=2, dt=dt)
-        actions, dist = compile_events(sc.events, model, law, enc, ticks, dt, seed, traj.period)
+        actions, dist = compile_events(sc.events, plant, enc, ticks, dt, seed, traj.period)
         loop = ClosedLoop(model=model, encoder=enc, observer=obs, law=law, desired=desired,
                           control_dt=dt, on_chunk=on_chunk, disturbance=dist, actions=actions,
-                          noise_always=needs_noise(sc.events), true_params=true,
+                          noise_always=needs_noise(sc.events), plant=plant,
                           reference_period=traj.period, encoder_side=sc.encoder.side,
                           cogging=cogging_params(sc.plant.overrides()),
                           engine="python" if getattr(law, "kind", 0) == KIND_USER else sc.simulation.engine,
@@ -187,7 +188,7 @@ def finish_variant(sc: Scenario, variant: str, seed: int, loop: ClosedLoop, resu
     """Metrics of a (possibly partial) run."""
     true = loop.true_params
     m = compute_metrics(result.record, loop.reference_period, np.asarray(true.J), np.asarray(true.Fs),
-                        loop.law.gains[G_TAUMAX])
+                        loop.law.torque_limit)
     v = sc.variants[variant]
     kind = sc.controller_for(variant).kind
     hybrid = isinstance(loop.law, HybridLaw)
@@ -200,8 +201,9 @@ def finish_variant(sc: Scenario, variant: str, seed: int, loop: ClosedLoop, resu
         "afb": v.afb if hybrid else reads_acc,
         "controller": kind,
         "reads_acceleration": reads_acc,
-        # what the record's theta_hat column holds for this controller (control.KINDS)
+        # deprecated (one release; read "signals"): the meaning of the controller's first signal
         "theta_hat_signal": KINDS[kind].signal if kind in KINDS else "unused (NaN)",
+        "signals": signal_metrics(result.record),
         "seed": seed,
         "status": result.status,
         "reason": result.reason,

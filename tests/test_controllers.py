@@ -19,6 +19,7 @@ from pantilt_mj.control.base import KINDS
 from pantilt_mj.errors import ScenarioError
 from pantilt_mj.runner import build_loop
 from pantilt_mj.scenario.schema import load_scenario
+from pantilt_mj.sim.record import FIELDS
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLE = ROOT / "examples" / "custom_controller.toml"
@@ -51,7 +52,7 @@ def every_kind(tmp_path_factory: pytest.TempPathFactory) -> object:
 
 
 def test_conformance_every_kind(every_kind: object) -> None:
-    """Every registered kind and the example: outputs of shape (5, n), τ within the limits, finite, and the same
+    """Every registered kind and the example: outputs of shape (4, n), τ within the limits, finite, and the same
     seed gives the same record to the bit."""
     sc = every_kind
     for v in sc.variants:
@@ -60,7 +61,8 @@ def test_conformance_every_kind(every_kind: object) -> None:
             loop = build_loop(sc, v)
             res = loop.run()
             assert res.status == "completed", (v, res.reason)
-            assert loop.law.out.shape == (5, 2)
+            assert loop.law.out.shape == (4, 2)
+            assert loop.law.sig.shape == (len(loop.law.signals), 2)
             runs.append(res.record.data[: res.record.size].copy())
         tau, lim = res.record["tau"], loop.law.gains[6]
         assert np.all(np.isfinite(tau)) and np.all(np.abs(tau) <= lim), v
@@ -85,7 +87,9 @@ def test_afb_classic_with_zero_gain_is_pd(tmp_path: Path) -> None:
                    '[variants.afb0]\ncontroller = { kind = "afb_classic", Ka = [0.0, 0.0] }\n'
                    '[variants.afb]\ncontroller = { kind = "afb_classic" }\n')
     rec = {v: build_loop(sc, v).run().record for v in sc.variants}
-    assert np.array_equal(rec["pd"].data, rec["afb0"].data, equal_nan=True)
+    common = len(FIELDS) * 2 + 1  # t and every loop field; each kind's own signals follow (its own names)
+    assert np.array_equal(rec["pd"].data[:, :common], rec["afb0"].data[:, :common], equal_nan=True)
+    assert np.all(rec["afb0"]["tau_acc"] == 0.0)
     assert not np.array_equal(rec["pd"]["tau"], rec["afb"]["tau"])  # the gain is live when not zero
 
 
@@ -141,7 +145,7 @@ def test_dob_rejects_a_torque_step_with_its_q_filter_time_constant(tmp_path: Pat
     loop.disturbance[k0:] = [2.0, 0.5]
     r = loop.run()
     tq = loop.law.gains[10]  # baselines.B_TQ
-    dh, t = r.record["theta_hat"], r.record.t
+    dh, t = r.record["d_hat"], r.record.t
     for j in range(2):
         step = dh[-1, j] - dh[k0 - 1, j]
         assert step == pytest.approx(-[2.0, 0.5][j], rel=0.02)  # d̂ = the step, in the command's sign

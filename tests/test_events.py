@@ -1,14 +1,16 @@
 """Scenario events: compilation into actions and the disturbance array, and their effect on a run."""
 
+import ast
 import math
+from pathlib import Path
 
 import mujoco
 import numpy as np
 import pytest
 
 from pantilt_mj.sensing.encoder import ENC_NOISE
+from pantilt_mj.sim import events as events_module
 from pantilt_mj.sim.events import DRIFT_UPDATE_S, event_records, event_spans
-from pantilt_mj.control.hybrid import G_TAUMAX
 from pantilt_mj.sim.loop import Action
 from pantilt_mj.runner import build_loop, run_variant
 from pantilt_mj.scenario.schema import Scenario
@@ -86,6 +88,50 @@ def test_payload_changes_the_tilt_body_consistently():
     assert m.body_subtreemass[m.body("tilt_link").id] == pytest.approx(m2 + mp)  # mj_setConst ran
 
 
+def test_a_payload_updates_the_truth_the_metrics_read_and_reset_restores_it():
+    sc = scenario([{"kind": "payload", "mass": 0.5, "start": 0.2}], duration=0.4)
+    vr = run_variant(sc, "afb")
+    true, g = vr.loop.true_params, 9.81
+    # the equivalent uniform rod: the tilt body's mass, and its centre of mass (l2/2) where gravity acts
+    assert true.m2 == pytest.approx(1.12) and 0.5 * true.m2 * g * true.l2 == pytest.approx((0.31 + 0.5) * g * 0.6)
+    assert true.J == (2.7, 1.5) and true.Fs == (3.1, 0.4)  # what the metrics read: unchanged by a payload
+    vr.loop.reset()  # the events' first action: every parameter back to nominal, the truth with it
+    assert vr.loop.true_params.m2 == pytest.approx(0.62) and vr.loop.true_params.l2 == pytest.approx(0.6)
+
+
+def _foreign_subscripts(tree: ast.AST) -> list[str]:
+    """``obj.attr[...]`` on an object other than ``self`` (a key that is a string is a lookup, not an array
+    index), and setattr / object.__setattr__ calls, as ``line: source``."""
+    bad = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Subscript) and isinstance(node.value, ast.Attribute):
+            root = node.value
+            while isinstance(root, ast.Attribute):
+                root = root.value
+            key = node.slice
+            if not (isinstance(root, ast.Name) and root.id == "self") and not (
+                    isinstance(key, ast.Constant) and isinstance(key.value, str)):
+                bad.append(f"{node.lineno}: {ast.unparse(node)}")
+        elif isinstance(node, ast.Call):
+            f = ast.unparse(node.func)
+            if f in ("setattr", "object.__setattr__"):
+                bad.append(f"{node.lineno}: {ast.unparse(node)}")
+    return bad
+
+
+def test_no_event_module_indexes_another_objects_arrays():
+    """Events change the plant, the encoder and the actuator through their owners' methods, never by writing
+    (or reading) another object's arrays: an ast scan of every events module of the package."""
+    pkg = Path(events_module.__file__).parent.parent
+    modules = sorted(pkg.rglob("events*.py"))
+    assert modules
+    for path in modules:
+        assert _foreign_subscripts(ast.parse(path.read_text())) == [], path
+    # the scan does catch what it looks for
+    old = "law.gains[G_TAUMAX, ji] = v\nencoder.params[idx] = v\nobject.__setattr__(new, field, vals)\nx = m.a[0]"
+    assert len(_foreign_subscripts(ast.parse(old))) == 4
+
+
 @ENGINES
 def test_rerun_gives_the_same_record(engine):
     sc = scenario([{"kind": "motor_inertia", "joint": "tilt", "scale": 2.0, "start": 0.1},
@@ -93,7 +139,7 @@ def test_rerun_gives_the_same_record(engine):
     loop = build_loop(sc, "afb")
     loop.run()
     first = loop.record.data[: loop.record.size].copy()
-    assert loop.law.gains[G_TAUMAX, 0] == 5.0
+    assert loop.law.torque_limit[0] == 5.0
     loop.run()
     np.testing.assert_array_equal(first, loop.record.data[: loop.record.size])
 
@@ -167,7 +213,7 @@ def test_torque_limit_fault_saturates_and_is_restored(engine):
     assert np.max(np.abs(tau[:500])) <= 4.0 + 1e-12 and np.max(np.abs(tau[:500])) == pytest.approx(4.0)
     assert np.max(np.abs(tau[500:])) > 4.0  # the start needs more: restored to 40
     u = vr.loop.uadr[0]
-    assert list(vr.loop.model.actuator_ctrlrange[u]) == [-40.0, 40.0] and vr.loop.law.gains[G_TAUMAX, 0] == 40.0
+    assert list(vr.loop.model.actuator_ctrlrange[u]) == [-40.0, 40.0] and vr.loop.law.torque_limit[0] == 40.0
 
 
 def test_event_list_in_metrics_and_spans_for_the_recording():

@@ -23,7 +23,7 @@ def test_learning_memory_returns_the_value_one_period_earlier_saturated():
         r = out[1]
         edd = des[2] - est[2]
         learn.append(np.array(law.config.K1) * r + np.array(law.config.K2) * edd)
-        th.append(out[3])
+        th.append(law.sig[0].copy())  # the signal theta_hat
     th, learn = np.array(th), np.array(learn)
     np.testing.assert_array_equal(th[:5], learn[:5])  # before t = T the delayed term is 0
     expected = np.clip(th[:-5], -np.array([0.05, 0.02]), np.array([0.05, 0.02])) + learn[5:]
@@ -37,7 +37,8 @@ def test_fractional_period_interpolates():
         est = np.zeros((3, 2))
         des = np.zeros((3, 2))
         des[1] = 1.0 if k == 3 else 0.0  # one impulse in ė → r_h = 1 at tick 3 only
-        th.append(law.update(k, est, des)[3].copy())
+        law.update(k, est, des)
+        th.append(law.sig[0].copy())
     th = np.array(th)[:, 0]
     # the impulse stored at tick 3 comes back at t = 3 dt + 4.25 dt, i.e. split 0.75/0.25 over ticks 7 and 8
     assert th[7] == pytest.approx(0.75) and th[8] == pytest.approx(0.25)
@@ -146,8 +147,8 @@ def one_tick(k=0, **kw):
 
 def test_acc_in_delta_off_changes_delta_only_and_only_with_afb():
     cfg = dict(kappa=100.0, delta0=0.1, delta1=0.2, K2=(0.1, 0.2))
-    _, on, est, des = one_tick(**cfg)
-    _, off, _, _ = one_tick(acc_in_delta=False, **cfg)
+    law_on, on, est, des = one_tick(**cfg)
+    law_off, off, _, _ = one_tick(acc_in_delta=False, **cfg)
     e, ed, edd = des - est
     r = on[1]
     z_off = np.sqrt(np.sum(e**2) + np.sum(r**2))
@@ -155,7 +156,8 @@ def test_acc_in_delta_off_changes_delta_only_and_only_with_afb():
     # τ differs by exactly κ(δ_on² − δ_off²) r: the robust term alone; e, r_h, ϑ̂ are untouched
     np.testing.assert_allclose(on[2] - off[2], 100.0 * ((0.1 + 0.2 * z_on) ** 2 - (0.1 + 0.2 * z_off) ** 2) * r,
                                rtol=1e-12)
-    np.testing.assert_array_equal(on[[0, 1, 3]], off[[0, 1, 3]])
+    np.testing.assert_array_equal(on[[0, 1]], off[[0, 1]])
+    np.testing.assert_array_equal(law_on.sig[0], law_off.sig[0])  # ϑ̂
     # without AFB there is no ë in Z to drop
     _, a, _, _ = one_tick(afb=False, **cfg)
     _, b, _, _ = one_tick(afb=False, acc_in_delta=False, **cfg)
@@ -172,7 +174,7 @@ def test_adaptation_regressor_separates_feedforward_and_adaptation():
     out = law.update(0, est, des).copy()
     # feedforward from the estimates (regressor = measured) ...
     lam = np.array(LawConfig().Lambda)
-    tau_a = out[4] - lam * r - 1e4 * (0.01 + 0.01 * np.sqrt(np.sum(r**2) + np.sum((des[2] - est[2]) ** 2))) ** 2 * r
+    tau_a = out[3] - lam * r - 1e4 * (0.01 + 0.01 * np.sqrt(np.sum(r**2) + np.sum((des[2] - est[2]) ** 2))) ** 2 * r
     np.testing.assert_allclose(tau_a, np.array(phi0[:2]) * est[2] + np.array(phi0[2:]) * np.sign(est[1]), rtol=1e-12)
     # ... adaptation from q̇_d, q̈_d
     step = DT * np.concatenate([np.array(ups[:2]) * des[2] * r, np.array(ups[2:]) * np.sign(des[1]) * r])
@@ -209,7 +211,8 @@ def test_q_filter_of_a_constant_memory_is_identity():
     law.mem[:] = np.array([0.7, -0.3])
     zero = np.zeros((3, 2))
     for k in range(10 * N, 10 * N + 3 * N):
-        th = law.update(k, zero, zero)[3]
+        law.update(k, zero, zero)
+        th = law.sig[0]
         np.testing.assert_allclose(th, [0.7, -0.3], rtol=1e-12)
 
 
@@ -231,7 +234,10 @@ def test_memory_leak_shrinks_the_memory_by_its_factor_each_period():
     law = make(period=N * DT, memory_leak=0.25, K1=(0.0, 0.0), K2=(0.0, 0.0), Upsilon=(0, 0, 0, 0))
     law.mem[:] = 1.0
     zero = np.zeros((3, 2))
-    th = [law.update(k, zero, zero)[3, 0] for k in range(10 * N, 13 * N)]
+    th = []
+    for k in range(10 * N, 13 * N):
+        law.update(k, zero, zero)
+        th.append(law.sig[0, 0])
     np.testing.assert_allclose(th[0::N], [0.75, 0.75**2, 0.75**3], rtol=1e-14)
 
 

@@ -1,23 +1,26 @@
 """The controller interface: which controller a variant runs, built from its typed config.
 
 A controller is an object with the hybrid law's array layout (``gains``,
-``scal``, ``int_e``, ``mem``, ``phi``, ``out``; ``reset()``; ``config.has_J``)
-and an integer ``kind``: the loop's one compiled tick dispatches on it
-(:func:`control_step`), so the compiled engine runs every built-in kind from
-the same cached callback, with no Python in the tick.
+``scal``, ``int_e``, ``mem``, ``phi``, ``out``; ``reset()``), an integer
+``kind``, and the signals it records: ``signals`` (a tuple of
+:class:`~pantilt_mj.control.signals.Signal`, name, unit, meaning) and ``sig``
+(shape (len(signals), n), filled every tick). The loop's one compiled tick
+dispatches on ``kind`` (:func:`control_step`), so the compiled engine runs
+every built-in kind from the same cached callback, with no Python in the tick;
+the record gets one column block per declared signal, under its name.
 
 Built-in kinds (:data:`KINDS`): ``hybrid`` (the paper's law,
 :mod:`pantilt_mj.control.hybrid`), ``repetitive`` (the same kernel, learning term
 only), and the textbook baselines of :mod:`pantilt_mj.control.baselines`. Each
-declares whether it reads the acceleration estimate q̂̈ and what its signal
-(the record's ``theta_hat`` column) is.
+declares whether it reads the acceleration estimate q̂̈ and the signals it records.
 
 A user's controller is ``controller.kind = "package.module:Name"``
 (:class:`UserController`, docs/controllers.md): a class built from a
 :class:`ControllerContext`; its ``step`` is called once per tick from
 Python, between the compiled sensing and actuation halves of the tick, on the
-Python engine. A step that raises, or returns τ of the wrong shape or not
-finite, ends the run ``diverged`` with a one-line reason.
+Python engine. It records the signals its ``signals`` attribute declares (the
+values: ``step`` returns them beside τ). A step that raises, or returns τ of
+the wrong shape or not finite, ends the run ``diverged`` with a one-line reason.
 """
 
 from __future__ import annotations
@@ -32,11 +35,12 @@ import numba
 import numpy as np
 
 from .baselines import (B_GAMMA1, B_JN, B_KA, B_KD, B_KI, B_KP, B_ROWS, B_TQ, B_UPS_F, B_UPS_J, KIND_ADAPTIVE,
-                        KIND_ADAPTIVE_FULL, full_phi0,
+                        KIND_ADAPTIVE_FULL, SIGNALS as BASELINE_SIGNALS, full_phi0,
                         KIND_AFB, KIND_CT, KIND_DOB, KIND_PD, KIND_PID, baseline_step, nominal_scalars)
 from ..plant.dynamics import PlantParams, inertia
 from ..errors import UserError
-from .hybrid import G_TAUMAX, law_step
+from .hybrid import G_TAUMAX, SIGNALS as HYBRID_SIGNALS, TorqueLimited, law_step
+from .signals import Signal, signals_from
 
 __all__ = ["KINDS", "KindInfo", "control_step", "BaselineLaw", "ControllerContext", "UserController",
            "load_user_controller", "KIND_HYBRID", "KIND_USER", "baseline_gains", "kind_keys"]
@@ -47,25 +51,31 @@ KIND_USER = -1  # a user's controller: the Python engine calls it between the ti
 
 @dataclass(frozen=True)
 class KindInfo:
-    """A built-in kind: its dispatch id, whether it reads q̂̈, what its ``theta_hat`` column holds, its own keys."""
+    """A built-in kind: its dispatch id, whether it reads q̂̈, the signals it records, its own keys."""
 
     kind: int
     reads_acceleration: bool
-    signal: str
+    signals: tuple[Signal, ...]
     keys: tuple[str, ...]
+
+    @property
+    def signal(self) -> str:
+        """Deprecated (metrics' ``theta_hat_signal``, one release): the meaning of the kind's first signal."""
+        return self.signals[0].meaning if self.signals else "unused (NaN)"
 
 
 _PD_KEYS = ("Kp", "Kd", "model_scale", "gravity_compensation")
+_B = BASELINE_SIGNALS
 KINDS: dict[str, KindInfo] = {
-    "hybrid": KindInfo(KIND_HYBRID, True, "learning feedforward ϑ̂ (eq 22)", ()),
-    "repetitive": KindInfo(KIND_HYBRID, False, "learning feedforward ϑ̂ (eq 22 without ë)", ()),
-    "pd": KindInfo(KIND_PD, False, "gravity compensation Ĝ(q̂)", _PD_KEYS),
-    "pid": KindInfo(KIND_PID, False, "integral term Ki ∫e", ("Kp", "Kd", "Ki")),
-    "computed_torque": KindInfo(KIND_CT, False, "model torque τ − Kp e − Kd ė", ("Kp", "Kd", "model_scale")),
-    "adaptive": KindInfo(KIND_ADAPTIVE, False, "adaptive feedforward Y Φ̂",
+    "hybrid": KindInfo(KIND_HYBRID, True, HYBRID_SIGNALS, ()),
+    "repetitive": KindInfo(KIND_HYBRID, False, HYBRID_SIGNALS, ()),
+    "pd": KindInfo(KIND_PD, False, _B["pd"], _PD_KEYS),
+    "pid": KindInfo(KIND_PID, False, _B["pid"], ("Kp", "Kd", "Ki")),
+    "computed_torque": KindInfo(KIND_CT, False, _B["computed_torque"], ("Kp", "Kd", "model_scale")),
+    "adaptive": KindInfo(KIND_ADAPTIVE, False, _B["adaptive"],
                          ("Kd", "model_scale", "gravity_compensation", "adaptive_regressor")),
-    "dob": KindInfo(KIND_DOB, True, "disturbance estimate d̂", ("Kp", "Kd", "model_scale", "dob_time_constant")),
-    "afb_classic": KindInfo(KIND_AFB, True, "acceleration feedback K_a (q̈_d − q̂̈)", _PD_KEYS + ("Ka",)),
+    "dob": KindInfo(KIND_DOB, True, _B["dob"], ("Kp", "Kd", "model_scale", "dob_time_constant")),
+    "afb_classic": KindInfo(KIND_AFB, True, _B["afb_classic"], _PD_KEYS + ("Ka",)),
 }
 
 
@@ -92,24 +102,12 @@ def kind_keys(kind: str) -> set[str]:
 
 @numba.njit(cache=True)
 def control_step(kind: int, k: int, est: np.ndarray, des: np.ndarray, gains: np.ndarray, scal: np.ndarray,
-                 int_e: np.ndarray, mem: np.ndarray, phi: np.ndarray, out: np.ndarray) -> None:
+                 int_e: np.ndarray, mem: np.ndarray, phi: np.ndarray, out: np.ndarray, sig: np.ndarray) -> None:
     """One tick of the built-in controller ``kind`` (arrays as :func:`pantilt_mj.control.hybrid.law_step`)."""
     if kind == KIND_HYBRID:
-        law_step(k, est, des, gains, scal, int_e, mem, phi, out)
+        law_step(k, est, des, gains, scal, int_e, mem, phi, out, sig)
     else:
-        baseline_step(kind, k, est, des, gains, scal, int_e, mem, phi, out)
-
-
-@dataclass(frozen=True)
-class _NoJ:
-    """``config`` of a controller without a Ĵ to record (the loop records J_hat as NaN)."""
-
-    has_J: bool = False
-
-
-@dataclass(frozen=True)
-class _WithJ:
-    has_J: bool = True
+        baseline_step(kind, k, est, des, gains, scal, int_e, mem, phi, out, sig)
 
 
 def baseline_gains(Gamma1: np.ndarray, Gamma2: np.ndarray, Lambda: np.ndarray, kappa: float,
@@ -124,7 +122,7 @@ def baseline_gains(Gamma1: np.ndarray, Gamma2: np.ndarray, Lambda: np.ndarray, k
 
 
 @dataclass
-class BaselineLaw:
+class BaselineLaw(TorqueLimited):
     """A built-in baseline with its state, for n joints at control period ``dt`` (s).
 
     ``gains``: per-joint gains by row (pantilt_mj.control.baselines B_*), each (n,) in SI units; ``nominal``: the model
@@ -179,8 +177,9 @@ class BaselineLaw:
         else:  # Property 4: Φ̂(0) = 0, as the hybrid law's phi0
             self._phi0 = np.zeros(2 * n) if adaptive else np.full(2 * n, np.nan)
         self.phi = self._phi0.copy()
-        self.out = np.zeros((5, n))
-        self.config = _WithJ() if adaptive else _NoJ()
+        self.out = np.zeros((4, n))
+        self.signals = info.signals
+        self.sig = np.full((len(self.signals), n), np.nan)
 
     def reset(self) -> None:
         """Zero the integral and the observer/work memory; Φ̂ back to its initial value."""
@@ -189,9 +188,9 @@ class BaselineLaw:
         self.phi[:] = self._phi0
 
     def update(self, k: int, est: np.ndarray, des: np.ndarray) -> np.ndarray:
-        """One tick (Python entry, for tests and tools); returns the (5, n) outputs."""
+        """One tick (Python entry, for tests and tools); returns the (4, n) outputs (``sig``: the signals)."""
         control_step(self.kind, k, np.ascontiguousarray(est, dtype=float), np.ascontiguousarray(des, dtype=float),
-                     self.gains, self.scal, self.int_e, self.mem, self.phi, self.out)
+                     self.gains, self.scal, self.int_e, self.mem, self.phi, self.out, self.sig)
         return self.out
 
 
@@ -223,6 +222,11 @@ class UserController(Protocol):
     at every run's start). ``step(k, est, des)`` → τ, shape (n,), N·m, before saturation; est and des are
     (3, n) arrays (q, q̇, q̈ estimated; q_d, q̇_d, q̈_d), read-only views valid during the call only. A step may
     be a numba-compiled function underneath (examples/custom_controller.py).
+
+    Optional ``signals``: what it records, a sequence of (name, unit, meaning) (names: identifiers, not a
+    record field such as ``q`` or ``tau``); its ``step`` then returns ``(τ, values)``, values of shape
+    (len(signals), n), row i the i-th signal. They appear in the record, metrics.json (``signals``),
+    compare.json and the recording under their names.
     """
 
     reads_acceleration: bool
@@ -232,14 +236,16 @@ class UserController(Protocol):
     def step(self, k: int, est: np.ndarray, des: np.ndarray) -> np.ndarray: ...
 
 
-class UserLaw:
+class UserLaw(TorqueLimited):
     """A user's controller in the law's layout: the loop calls :meth:`step` between the tick's halves."""
 
     kind = KIND_USER
 
-    def __init__(self, impl: UserController, n: int, tau_max: np.ndarray) -> None:
+    def __init__(self, impl: UserController, n: int, tau_max: np.ndarray, signals: tuple[Signal, ...] = ()) -> None:
         self.impl, self.n = impl, n
         self.reads_acceleration = bool(getattr(impl, "reads_acceleration", True))
+        self.signals = signals
+        self.sig = np.full((len(signals), n), np.nan)
         g = np.zeros((B_ROWS, n))
         g[G_TAUMAX] = tau_max
         self.gains = g
@@ -247,8 +253,7 @@ class UserLaw:
         self.int_e = np.zeros(n)
         self.mem = np.zeros((1, n))
         self.phi = np.full(2 * n, np.nan)
-        self.out = np.zeros((5, n))
-        self.config = _NoJ()
+        self.out = np.zeros((4, n))
 
     def reset(self) -> None:
         self.impl.reset()
@@ -256,7 +261,17 @@ class UserLaw:
     def step(self, k: int, est: np.ndarray, des: np.ndarray) -> str:
         """Fill ``out`` for tick k; returns '' or the one-line reason the controller failed."""
         try:
-            tau = np.asarray(self.impl.step(k, est, des), dtype=float)
+            got = self.impl.step(k, est, des)
+            if self.signals:
+                if not (isinstance(got, tuple) and len(got) == 2):
+                    return f"controller fault at tick {k}: step must return (tau, signal values), it declares signals"
+                got, values = got
+                values = np.asarray(values, dtype=float)
+                if values.shape != self.sig.shape:
+                    return (f"controller fault at tick {k}: step returned signal values of shape {values.shape}, "
+                            f"expected {self.sig.shape}")
+                self.sig[:] = values
+            tau = np.asarray(got, dtype=float)
         except Exception as exc:  # noqa: BLE001 - a user's bug ends the run, not the process
             return f"controller fault at tick {k}: {type(exc).__name__}: {exc}".splitlines()[0]
         if tau.shape != (self.n,):
@@ -267,8 +282,7 @@ class UserLaw:
         self.out[0] = des[0] - est[0]
         self.out[1] = des[1] - est[1]
         self.out[2] = np.clip(tau, -lim, lim)
-        self.out[3] = np.nan
-        self.out[4] = tau
+        self.out[3] = tau
         return ""
 
 
@@ -301,4 +315,5 @@ def load_user_controller(spec: str, ctx: ControllerContext, search: Path | None)
         raise UserError(f"controller.kind: {spec} could not be built: {type(exc).__name__}: {exc}") from None
     if not isinstance(impl, UserController):
         raise UserError(f"controller.kind: {spec} must have reads_acceleration, reset() and step(k, est, des)")
-    return UserLaw(impl, ctx.n, ctx.tau_max)
+    signals = signals_from(getattr(impl, "signals", ()), ("t",), f"controller.kind: {spec}.signals")
+    return UserLaw(impl, ctx.n, ctx.tau_max, signals)

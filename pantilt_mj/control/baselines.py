@@ -6,8 +6,8 @@ Pure numpy + numba, no MuJoCo. Every baseline is one branch of
 gains, scalars, integral, memory, Φ̂, outputs (5, n)), so the loop's one
 compiled tick runs any of them (:func:`pantilt_mj.control.base.control_step`).
 Outputs: rows e = q_d − q̂, r (the kernel's filtered error, or ė + (Kp/Kd) e),
-τ saturated to ±τ_max, the kernel's signal (recorded as ``theta_hat``, named
-per kind in :data:`pantilt_mj.control.base.KINDS`), τ unsaturated.
+τ saturated to ±τ_max, τ unsaturated. Each kind records its own signals
+(:data:`SIGNALS`), written into its ``sig`` array.
 
 References (docs/controllers.md has the equations and the gain rule):
 
@@ -42,10 +42,24 @@ import numba
 import numpy as np
 
 from .hybrid import G_ALPHA, G_TAUMAX, _sat, _sgn
+from .signals import Signal
 
 __all__ = ["baseline_step", "B_KP", "B_KD", "B_KI", "B_KA", "B_JN", "B_GAMMA1", "B_UPS_J", "B_UPS_F", "B_ROWS",
            "N_A", "N_B", "N_C", "N_D22", "N_J", "N_FV", "N_FS", "N_GM", "N_LEN", "KIND_PD", "KIND_PID", "KIND_CT",
-           "KIND_ADAPTIVE", "KIND_DOB", "KIND_AFB", "KIND_ADAPTIVE_FULL", "P_LEN", "nominal_scalars", "full_phi0"]
+           "KIND_ADAPTIVE", "KIND_DOB", "KIND_AFB", "KIND_ADAPTIVE_FULL", "P_LEN", "nominal_scalars", "full_phi0",
+           "SIGNALS"]
+
+_J_HAT = Signal("J_hat", "kg·m²", "Φ̂'s motor-inertia entry Ĵ (Slotine-Li adaptation)")
+_FS_HAT = Signal("Fs_hat", "N·m", "Φ̂'s static-friction entry F̂s (Slotine-Li adaptation)")
+#: what each baseline records, by kind name (its ``sig`` rows, in this order)
+SIGNALS: dict[str, tuple[Signal, ...]] = {
+    "pd": (Signal("G_hat", "N·m", "gravity compensation Ĝ(q̂) (eq 5)"),),
+    "pid": (Signal("int_e", "rad·s", "integral of the error ∫e dt (conditionally integrated)"),),
+    "computed_torque": (Signal("tau_model", "N·m", "model torque τ − Kp e − Kd ė (eq 5-6, nominal model)"),),
+    "adaptive": (_J_HAT, _FS_HAT, Signal("Y_phi", "N·m", "adaptive feedforward Y Φ̂")),
+    "dob": (Signal("d_hat", "N·m", "disturbance estimate d̂ acting this tick"),),
+    "afb_classic": (Signal("tau_acc", "N·m", "acceleration-feedback term K_a (q̈_d − q̂̈)"),),
+}
 
 # Kind ids of the compiled dispatch (0 is the hybrid kernel, pantilt_mj.control.base).
 KIND_PD, KIND_PID, KIND_CT, KIND_ADAPTIVE, KIND_DOB, KIND_AFB, KIND_ADAPTIVE_FULL = 1, 2, 3, 4, 5, 6, 7
@@ -125,7 +139,7 @@ def full_phi0(p: object) -> np.ndarray:
 
 @numba.njit(cache=True)
 def _slotine_li_full(est: np.ndarray, des: np.ndarray, gains: np.ndarray, phi: np.ndarray, out: np.ndarray,
-                     dt: float) -> None:
+                     sig: np.ndarray, dt: float) -> None:
     """Slotine-Li with the full regressor of eq (5)-(6): τ = Kd s + Y(q̂, q̂̇, q̇_r, q̈_r) Φ̂, Φ̂̇ = Υ Yᵀ s.
 
     Υ: the law's J entry of each joint for D's a, b, c, d22 (pan's) and J_j, its Fs entry for gm, Fv_j, Fs_j.
@@ -153,10 +167,18 @@ def _slotine_li_full(est: np.ndarray, des: np.ndarray, gains: np.ndarray, phi: n
         out[0, j] = des[0, j] - est[0, j]
         out[1, j] = s[j]
         out[2, j] = ts
-        out[3, j] = ff1 if j == 0 else ff2
-        out[4, j] = tau
-    if freeze:
-        return
+        out[3, j] = tau
+        sig[2, j] = ff1 if j == 0 else ff2
+    if not freeze:
+        _adapt_full(gains, phi, dt, s, vr, ar, y1b, y1c, y2b, y2c, c2)
+    for j in range(2):
+        sig[0, j], sig[1, j] = phi[j], phi[2 + j]  # Ĵ, F̂s after this tick's adaptation
+
+
+@numba.njit(cache=True)
+def _adapt_full(gains: np.ndarray, phi: np.ndarray, dt: float, s: tuple[float, float], vr: tuple[float, float],
+                ar: tuple[float, float], y1b: float, y1c: float, y2b: float, y2c: float, c2: float) -> None:
+    """Φ̂̇ = Υ Yᵀ s of the full regressor, one Euler step of ``dt`` (P_* order)."""
     uj, uf = gains[B_UPS_J], gains[B_UPS_F]
     phi[0] += dt * uj[0] * ar[0] * s[0]
     phi[1] += dt * uj[1] * ar[1] * s[1]
@@ -173,16 +195,17 @@ def _slotine_li_full(est: np.ndarray, des: np.ndarray, gains: np.ndarray, phi: n
 
 @numba.njit(cache=True)
 def baseline_step(kind: int, k: int, est: np.ndarray, des: np.ndarray, gains: np.ndarray, scal: np.ndarray,
-                  int_e: np.ndarray, mem: np.ndarray, phi: np.ndarray, out: np.ndarray) -> float:
+                  int_e: np.ndarray, mem: np.ndarray, phi: np.ndarray, out: np.ndarray, sig: np.ndarray) -> float:
     """One tick of the baseline ``kind`` (KIND_*); arrays as :func:`pantilt_mj.control.hybrid.law_step`.
 
     State: int_e (n,) ∫e dt (pid); mem (2, n) d̂ and the last saturated τ (dob), v and τ_id work rows (CT);
-    phi (2n,) Φ̂ = [Ĵ, F̂s] (adaptive). Returns 0.
+    phi (2n,) Φ̂ = [Ĵ, F̂s] (adaptive). sig: the kind's signals (:data:`SIGNALS` of the kind's name), rows in
+    their order. Returns 0.
     """
     n = est.shape[1]
     dt = scal[N_DT]
     if kind == KIND_ADAPTIVE_FULL:
-        _slotine_li_full(est, des, gains, phi, out, dt)
+        _slotine_li_full(est, des, gains, phi, out, sig, dt)
         return 0.0
     if kind == KIND_CT:
         for j in range(n):
@@ -197,36 +220,41 @@ def baseline_step(kind: int, k: int, est: np.ndarray, des: np.ndarray, gains: np
         kp, kd = gains[B_KP, j], gains[B_KD, j]
         lim = gains[G_TAUMAX, j]
         r = ed + (kp / kd) * e if kd > 0.0 else ed
-        sig = 0.0
         if kind == KIND_CT:
             tau = mem[1, j]
-            sig = tau - kp * e - kd * ed
+            sig[0, j] = tau - kp * e - kd * ed
         elif kind == KIND_ADAPTIVE:
             g1 = gains[B_GAMMA1, j]
             r = ed + g1 * e  # s of Slotine-Li
             qr_d = des[1, j] + g1 * e
             qr_dd = des[2, j] + g1 * ed
-            sig = phi[j] * qr_dd + phi[n + j] * _sgn(qr_d)  # Y Φ̂, Property 4 at the reference motion
-            tau = kd * r + sig + _gravity(scal, est[0], j)
+            ff = phi[j] * qr_dd + phi[n + j] * _sgn(qr_d)  # Y Φ̂, Property 4 at the reference motion
+            sig[2, j] = ff
+            tau = kd * r + ff + _gravity(scal, est[0], j)
         elif kind == KIND_DOB:
-            sig = mem[0, j]
-            tau = gains[B_JN, j] * des[2, j] + kp * e + kd * ed + sig
+            sig[0, j] = mem[0, j]
+            tau = gains[B_JN, j] * des[2, j] + kp * e + kd * ed + mem[0, j]
         else:  # pd, pid, afb_classic
-            tau = kp * e + kd * ed + _gravity(scal, est[0], j)
+            grav = _gravity(scal, est[0], j)
+            tau = kp * e + kd * ed + grav
             if kind == KIND_PID:
-                sig = gains[B_KI, j] * (int_e[j] + e * dt)
-                tau += sig
+                tau += gains[B_KI, j] * (int_e[j] + e * dt)
             elif kind == KIND_AFB:
-                sig = gains[B_KA, j] * (des[2, j] - est[2, j])
-                tau += sig
+                acc = gains[B_KA, j] * (des[2, j] - est[2, j])
+                sig[0, j] = acc
+                tau += acc
+            else:
+                sig[0, j] = grav
         ts = _sat(tau, lim)
         if kind == KIND_PID:
             if not (tau != ts and e * tau > 0.0):  # conditional integration: no wind-up into the limit
                 int_e[j] += e * dt
+            sig[0, j] = int_e[j]
         elif kind == KIND_ADAPTIVE:
             if not (tau != ts and r * tau > 0.0):
                 phi[j] += dt * gains[B_UPS_J, j] * (des[2, j] + gains[B_GAMMA1, j] * ed) * r  # Φ̂̇ = Υ Yᵀ s
                 phi[n + j] += dt * gains[B_UPS_F, j] * _sgn(des[1, j] + gains[B_GAMMA1, j] * e) * r
+            sig[0, j], sig[1, j] = phi[j], phi[n + j]
         elif kind == KIND_DOB:
             # d̂ = Q (τ − J_n q̂̈): backward-Euler first-order low-pass, time constant t_Q; τ: the last command
             w = dt / (gains[B_TQ, j] + dt)
@@ -235,6 +263,5 @@ def baseline_step(kind: int, k: int, est: np.ndarray, des: np.ndarray, gains: np
         out[0, j] = e
         out[1, j] = r
         out[2, j] = ts
-        out[3, j] = sig
-        out[4, j] = tau
+        out[3, j] = tau
     return 0.0

@@ -54,8 +54,17 @@ import numba
 import numpy as np
 
 from ..errors import UserError
+from .signals import Signal
 
-__all__ = ["LawConfig", "HybridLaw", "law_step", "q_filter_taps", "gain_check", "GainCheck"]
+__all__ = ["LawConfig", "HybridLaw", "TorqueLimited", "law_step", "q_filter_taps", "gain_check", "GainCheck", "SIGNALS"]
+
+#: what the law records (its ``sig`` rows, in this order); the repetitive reading records the same
+SIGNALS = (
+    Signal("theta_hat", "N·m", "learning feedforward ϑ̂ (eq 22)"),
+    Signal("J_hat", "kg·m²", "adaptive motor-inertia estimate Ĵ (eq 24; NaN without a J column)"),
+    Signal("Fs_hat", "N·m", "adaptive static-friction estimate F̂s (eq 24)"),
+    Signal("delta", "1", "robust-gain factor δ = δ0 + δ1‖Z‖ of the gain κδ² (eq 21; one value, on both joints)"),
+)
 
 # Rows of the per-joint gain array ``gains`` (shape (G_ROWS, n)); G_PHI_*: the bounds of Φ̂'s projection.
 (G_GAMMA1, G_GAMMA2, G_LAMBDA, G_K1, G_K2, G_ALPHA, G_TAUMAX, G_UPS_J, G_UPS_F,
@@ -147,14 +156,16 @@ def law_step(
     mem: np.ndarray,
     phi: np.ndarray,
     out: np.ndarray,
+    sig: np.ndarray,
 ) -> float:
     """One control tick of the law.
 
     k: tick index (t = k·dt). est: (3, n) estimates q̂, q̂̇, q̂̈. des: (3, n)
     q_d, q̇_d, q̈_d. gains: (G_ROWS, n). scal: (S_LEN + taps,). State, updated
     in place: int_e (n,) ∫e dt; mem (M, n) the learning memory ring; phi (2n,)
-    Φ̂ = [Ĵ, F̂s]. out: (5, n) rows e, r_h, τ (saturated), ϑ̂, τ unsaturated.
-    Returns ‖Z‖ (eq 20).
+    Φ̂ = [Ĵ, F̂s]. out: (4, n) rows e, r_h, τ (saturated), τ unsaturated.
+    sig: (4, n) the recorded signals, :data:`SIGNALS` order (ϑ̂, Ĵ after this tick's
+    adaptation or NaN without a J column, F̂s, δ). Returns ‖Z‖ (eq 20).
     """
     n = est.shape[1]
     kappa = scal[S_KAPPA]
@@ -209,8 +220,11 @@ def law_step(
             if jcol:
                 phi[j] = _clamp(phi[j] + dt * gains[G_UPS_J, j] * acc * r, gains[G_PHI_MIN_J, j], gains[G_PHI_MAX_J, j])
         out[2, j] = _sat(tau, lim)
-        out[3, j] = th
-        out[4, j] = tau
+        out[3, j] = tau
+        sig[0, j] = th
+        sig[1, j] = phi[j] if jcol else np.nan
+        sig[2, j] = phi[n + j]
+        sig[3, j] = delta
     return znorm
 
 
@@ -259,6 +273,24 @@ def _diag_positive(name: str, v: object, n: int, allow_zero: bool = False) -> np
     return a
 
 
+class TorqueLimited:
+    """The actuator limits a controller saturates at (its ``gains`` row G_TAUMAX, N·m): read and changed here,
+    by the loop when the actuator's limit changes (a scenario event), never by index from outside."""
+
+    gains: np.ndarray
+
+    @property
+    def torque_limit(self) -> np.ndarray:
+        """The limits (N·m), shape (n,), a read-only view."""
+        v = self.gains[G_TAUMAX].view()
+        v.flags.writeable = False
+        return v
+
+    def set_torque_limit(self, j: int, value: float) -> None:
+        """Joint ``j``'s limit becomes ``value`` (N·m), from this tick on."""
+        self.gains[G_TAUMAX, j] = value
+
+
 @dataclass(frozen=True)
 class LawConfig:
     """Gains and readings of the hybrid law. Defaults: eq (43)-(44).
@@ -300,7 +332,7 @@ class LawConfig:
 
 
 @dataclass
-class HybridLaw:
+class HybridLaw(TorqueLimited):
     """The law with its state, for n joints at control period ``dt`` (s).
 
     ``period`` is the controller's T (s); ``alpha`` the bounds of eq (18)
@@ -388,7 +420,9 @@ class HybridLaw:
         self._phi0 = phi0
         self.int_e = np.zeros(n)
         self.phi = phi0.copy()
-        self.out = np.zeros((5, n))
+        self.out = np.zeros((4, n))
+        self.signals = SIGNALS
+        self.sig = np.full((len(SIGNALS), n), np.nan)
         self.reset()
 
     def _bound(self, name: str, v: object, default: float) -> np.ndarray:
@@ -407,9 +441,9 @@ class HybridLaw:
         self.phi[:] = self._phi0
 
     def update(self, k: int, est: np.ndarray, des: np.ndarray) -> np.ndarray:
-        """One tick (Python entry, for tests and tools); returns the (5, n) outputs."""
+        """One tick (Python entry, for tests and tools); returns the (4, n) outputs (``sig``: the signals)."""
         law_step(k, np.ascontiguousarray(est, dtype=float), np.ascontiguousarray(des, dtype=float),
-                 self.gains, self.scal, self.int_e, self.mem, self.phi, self.out)
+                 self.gains, self.scal, self.int_e, self.mem, self.phi, self.out, self.sig)
         return self.out
 
     @property

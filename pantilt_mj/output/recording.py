@@ -54,7 +54,8 @@ import rerun.blueprint as rrb
 from .. import __version__
 from ..errors import UserError
 from .files import room_problem
-from ..sim.record import Record
+from ..control.signals import Signal
+from ..sim.record import FIELDS, Record
 
 __all__ = [
     "DEFAULT_DISPLAY_RATE",
@@ -69,6 +70,8 @@ __all__ = [
     "display_problem",
     "geom_archetypes",
     "make_blueprint",
+    "panels",
+    "signal_panel",
     "screenshot",
     "series_path",
     "view",
@@ -131,8 +134,9 @@ class Panel:
     full_rate: bool = False
 
 
-def _f(name: str, scale: float = 1.0) -> Callable[..., np.ndarray]:
-    return lambda fields, _true: fields[name] * scale
+def _f(name: str, scale: float = 1.0) -> Callable[..., np.ndarray | None]:
+    """A line of record field or signal ``name`` (None for a root whose record lacks it)."""
+    return lambda fields, _true: fields[name] * scale if name in fields else None
 
 
 def _true(name: str) -> Callable[..., np.ndarray | None]:
@@ -161,24 +165,6 @@ PANELS: tuple[Panel, ...] = (
     ),
     Panel("tau_Nm", "Figs 6-7: torque τ [N·m]", TAB_PAPER, (Line("", "τ", _f("tau")),), full_rate=True),
     Panel(
-        "theta_hat_Nm",
-        "Figs 8-9: learning feedforward ϑ̂ [N·m]",
-        TAB_PAPER,
-        (Line("", "ϑ̂", _f("theta_hat")),),
-    ),
-    Panel(
-        "Fs_Nm",
-        "Figs 10-11: static friction F̂s [N·m]",
-        TAB_ESTIMATES,
-        (Line("estimate", "F̂s", _f("Fs_hat")), Line("true", "Fs true", _true("Fs"), reference=True)),
-    ),
-    Panel(
-        "J_kgm2",
-        "Figs 12-13: motor inertia Ĵ [kg·m²]",
-        TAB_ESTIMATES,
-        (Line("estimate", "Ĵ", _f("J_hat")), Line("true", "J true", _true("J"), reference=True)),
-    ),
-    Panel(
         "velocity_deg_s",
         "velocity: observer vs truth [deg/s]",
         TAB_OBSERVER,
@@ -199,7 +185,32 @@ PANELS: tuple[Panel, ...] = (
     Panel("r_h_deg_s", "filtered error r_h, eq (14) [deg/s]", TAB_INTERNALS, (Line("", "r_h", _f("r_h", DEG)),)),
     Panel("tau_dist_Nm", "disturbance torque [N·m]", TAB_INTERNALS, (Line("", "τ_dist", _f("tau_dist")),)),
 )
-TABS = (TAB_PAPER, TAB_ESTIMATES, TAB_OBSERVER, TAB_INTERNALS)
+TAB_CONTROLLER = "Controller signals"
+TABS = (TAB_PAPER, TAB_ESTIMATES, TAB_OBSERVER, TAB_INTERNALS, TAB_CONTROLLER)
+
+# The paper's figures of a controller's signals, by signal name (the hybrid law's; Slotine-Li's Ĵ and F̂s
+# share the estimate panels); every other signal gets a panel of its own under its name (signal_panel).
+_FIGURE_PANELS: dict[str, Panel] = {
+    "theta_hat": Panel("theta_hat_Nm", "Figs 8-9: learning feedforward ϑ̂ [N·m]", TAB_PAPER,
+                       (Line("", "ϑ̂", _f("theta_hat")),)),
+    "Fs_hat": Panel("Fs_Nm", "Figs 10-11: static friction F̂s [N·m]", TAB_ESTIMATES,
+                    (Line("estimate", "F̂s", _f("Fs_hat")), Line("true", "Fs true", _true("Fs"), reference=True))),
+    "J_hat": Panel("J_kgm2", "Figs 12-13: motor inertia Ĵ [kg·m²]", TAB_ESTIMATES,
+                   (Line("estimate", "Ĵ", _f("J_hat")), Line("true", "J true", _true("J"), reference=True))),
+}
+
+
+def signal_panel(sig: Signal) -> Panel:
+    """The panel of one controller signal: a paper figure's (``theta_hat``, ``Fs_hat``, ``J_hat``), else
+    ``/<root>/series/<name>/<joint>`` in the controller tab, titled with its meaning and unit."""
+    key = sig.name if all(p.key != sig.name for p in PANELS) else f"signal_{sig.name}"
+    return _FIGURE_PANELS.get(sig.name) or Panel(key, f"{sig.name}: {sig.meaning} [{sig.unit}]",
+                                                 TAB_CONTROLLER, (Line("", sig.name, _f(sig.name)),))
+
+
+def panels(signals: Iterable[Signal] = ()) -> tuple[Panel, ...]:
+    """Every panel of a recording whose controllers record ``signals``: :data:`PANELS`, then one per signal."""
+    return PANELS + tuple(signal_panel(s) for s in signals)
 
 # Line colours: one hue per root (compare: root 0 blue, root 1 orange, ...); the second
 # line of a panel (truth / reference) in a lighter shade of it.
@@ -422,7 +433,7 @@ def _time_axis(duration: float | None) -> rrb.TimeAxis:
 
 
 def make_blueprint(roots: Sequence[str], joints: Sequence[str], model: mujoco.MjModel | None = None,
-                   duration: float | None = None) -> rrb.Blueprint:
+                   duration: float | None = None, signals: Iterable[Signal] = ()) -> rrb.Blueprint:
     """The default layout: 3D views and events on the left, the figure panels in tabs.
 
     Every figure view overlays all roots (compare: AFB and no-AFB on the same error and
@@ -430,13 +441,15 @@ def make_blueprint(roots: Sequence[str], joints: Sequence[str], model: mujoco.Mj
     plots show the whole run, [0, ``duration``] s. With several roots the legend (one
     colour per root) is drawn only on the desired-trajectory plots, the same for every
     root, so that no legend hides a trace that differs; a second line of a panel (truth,
-    true value) is a lighter shade of its root's colour, as the view's title says.
+    true value) is a lighter shade of its root's colour, as the view's title says. ``signals``: the
+    controllers' signals (:func:`panels`); a tab without a panel is left out.
     """
     multi = len(roots) > 1
     tabs = []
+    every = panels(signals)
     for tab in TABS:
         views = []
-        for panel in (p for p in PANELS if p.tab == tab):
+        for panel in (p for p in every if p.tab == tab):
             title = panel.title
             if multi and len(panel.lines) > 1:
                 title += f" · lighter: {panel.lines[1].leaf}"
@@ -451,7 +464,8 @@ def make_blueprint(roots: Sequence[str], joints: Sequence[str], model: mujoco.Mj
                         plot_legend=legend,
                     )
                 )
-        tabs.append(rrb.Grid(*views, grid_columns=len(joints), name=tab))
+        if views:
+            tabs.append(rrb.Grid(*views, grid_columns=len(joints), name=tab))
     left = [
         rrb.Spatial3DView(
             name=f"3D · {r} (ghost: desired)", origin=f"/{r}/world", contents="$origin/**", eye_controls=_eye(model)
@@ -633,6 +647,9 @@ class Recorder:
     duration:
         The run's planned length [s]: the plots' time axis spans [0, duration] (None: the
         data's extent as the viewer chooses it).
+    signals:
+        The controllers' signals known up front (their panels are in the first blueprint); a
+        record logged later with others adds their panels and sends the blueprint again.
     """
 
     def __init__(
@@ -651,6 +668,7 @@ class Recorder:
         chunk_seconds: float = DEFAULT_CHUNK_SECONDS,
         target: str | Path | None = None,
         duration: float | None = None,
+        signals: Iterable[Signal] = (),
     ) -> None:
         roots = list(roots)
         if not roots or len(set(roots)) != len(roots):
@@ -666,6 +684,9 @@ class Recorder:
         self.series_rate = None if series_rate is None else float(series_rate)
         self.chunk_seconds = float(chunk_seconds)
         self.true_params = {k: np.asarray(v, dtype=float) for k, v in (true_params or {}).items()}
+        self._duration = duration
+        # every root's controller signals, in order of first sight (a record's new ones re-send the blueprint)
+        self._signals: dict[str, Signal] = {s.name: s for s in signals}
         self._kin = _Kinematics(model)
         self._joints = self._kin.joint_names
         self._paths = body_paths(model)
@@ -693,7 +714,8 @@ class Recorder:
             if connect and connect not in urls:
                 urls.append(connect)
             sinks += [rr.GrpcSink(u) for u in urls]
-            self._rec.set_sinks(*sinks, default_blueprint=make_blueprint(roots, self._joints, model, duration))
+            self._rec.set_sinks(*sinks, default_blueprint=make_blueprint(roots, self._joints, model, duration,
+                                                                              self._signals.values()))
             self._send_meta(dict(meta or {}))
             for r in roots:
                 self._send_static(r)
@@ -739,6 +761,7 @@ class Recorder:
             return
         if record.n != len(self._joints):
             raise ValueError(f"record has {record.n} joints, the model {len(self._joints)} ({', '.join(self._joints)})")
+        self._learn_signals(record.signals)
         if st.pending is not None:
             rec0, s0, e0 = st.pending
             if rec0 is record and e0 == start:
@@ -899,34 +922,51 @@ class Recorder:
                 continue
             for a in archetypes:
                 rec.log(f"{world}/ghost/{paths[body]}/{name}", a, static=True)
+        for panel in panels(self._signals.values()):
+            self._style(root, panel)
+
+    def _learn_signals(self, signals: Iterable[Signal]) -> None:
+        """Signals not seen before: their panels styled on every root, the blueprint sent again with them."""
+        new = [s for s in signals if s.name not in self._signals]
+        if not new:
+            return
+        self._signals.update((s.name, s) for s in new)
+        for root in self.roots:
+            for s in new:
+                self._style(root, signal_panel(s))
+        self._rec.send_blueprint(make_blueprint(self.roots, self._joints, self.model, self._duration,
+                                                self._signals.values()))
+
+    def _style(self, root: str, panel: Panel) -> None:
+        """The static series styling of one panel of one root (names, colours, widths; event markers)."""
+        rec, st = self._rec, self._state[root]
         multi = len(self.roots) > 1
-        for panel in PANELS:
+        for joint in self._joints:
+            for li, line in enumerate(panel.lines):
+                # short legends (the view's title names the quantity and the joint): a compare's
+                # legend is the variants, one line each
+                label = (root if len(panel.lines) == 1 else f"{root}: {line.label}") if multi else line.label
+                rec.log(
+                    series_path(root, panel.key, joint, line.leaf),
+                    rr.SeriesLines(
+                        names=[label],
+                        colors=[_color(st.index, li)],
+                        widths=[1.0 if line.reference else 1.5],
+                    ),
+                    static=True,
+                )
+        if panel.key == "error_deg":
             for joint in self._joints:
-                for li, line in enumerate(panel.lines):
-                    # short legends (the view's title names the quantity and the joint): a compare's
-                    # legend is the variants, one line each
-                    label = (root if len(panel.lines) == 1 else f"{root}: {line.label}") if multi else line.label
-                    rec.log(
-                        series_path(root, panel.key, joint, line.leaf),
-                        rr.SeriesLines(
-                            names=[label],
-                            colors=[_color(st.index, li)],
-                            widths=[1.0 if line.reference else 1.5],
-                        ),
-                        static=True,
-                    )
-            if panel.key == "error_deg":
-                for joint in self._joints:
-                    rec.log(
-                        series_path(root, panel.key, joint, "events"),
-                        rr.SeriesPoints(
-                            names=[f"{root}: events" if multi else "events"],
-                            colors=[[220, 40, 40, 255]],
-                            markers=["up"],
-                            marker_sizes=[6.0],
-                        ),
-                        static=True,
-                    )
+                rec.log(
+                    series_path(root, panel.key, joint, "events"),
+                    rr.SeriesPoints(
+                        names=[f"{root}: events" if multi else "events"],
+                        colors=[[220, 40, 40, 255]],
+                        markers=["up"],
+                        marker_sizes=[6.0],
+                    ),
+                    static=True,
+                )
 
     def _flush(self, root: str) -> None:
         st = self._state[root]
@@ -936,9 +976,7 @@ class Recorder:
         st.pending = None
         self._last_flush_wall = time.monotonic()
         t = record.t[start:stop]
-        fields = {name: record[name][start:stop] for name in
-                  ("q", "qd", "qdd", "y", "qd_hat", "qdd_hat", "q_des", "r_h", "tau", "theta_hat", "J_hat",
-                   "Fs_hat", "tau_dist")}
+        fields = {name: record[name][start:stop] for name in (*FIELDS, *(s.name for s in record.signals))}
         fields["t"] = t
         series_mask, st.series_bucket = _decimate(t, self.series_rate, st.series_bucket)
         display_mask, st.display_bucket = _decimate(t, self.display_rate, st.display_bucket)
@@ -950,7 +988,7 @@ class Recorder:
         ref_idx = _time_column(ref_t)
         dec_fields = {k: v[series_mask] for k, v in fields.items()}
         ref_fields = {k: v[[0, -1]] for k, v in fields.items()}
-        for panel in PANELS:
+        for panel in panels(self._signals.values()):
             for line in panel.lines:
                 if line.reference:
                     vals, idx = line.values(ref_fields, self.true_params), ref_idx
@@ -1008,6 +1046,7 @@ def write_recording(
         path,
         model,
         roots=list(records),
+        signals=[s for r in records.values() for s in r.signals],
         meta=meta,
         true_params=true_params,
         display_rate=display_rate,

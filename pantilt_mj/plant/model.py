@@ -19,7 +19,7 @@ from ..errors import ModelError
 from ..library import model_file
 
 __all__ = ["DEFAULT_MODEL", "JOINTS", "OVERRIDABLE", "SOLVER_SETTINGS", "DRIVE_PARAMS", "load_model",
-           "drive_joint", "is_compliant", "encoder_qadr", "cogging_params", "read_params", "torque_limits"]
+           "drive_joint", "is_compliant", "encoder_qadr", "cogging_params", "read_params", "torque_limits", "Plant"]
 
 DEFAULT_MODEL = model_file()  # models/pan_tilt.xml, shipped in the package (pantilt_mj.library)
 JOINTS = ("pan", "tilt")
@@ -313,3 +313,80 @@ def torque_limits(model: mujoco.MjModel) -> np.ndarray:
     """Symmetric actuator torque limits (N·m), shape (n,), from ``ctrlrange``."""
     ids = [model.actuator(j).id for j in JOINTS]
     return np.abs(model.actuator_ctrlrange[ids]).min(axis=1)
+
+
+class Plant:
+    """A compiled pan-tilt model and its truth: the one way to change the model while it runs (scenario events).
+
+    ``true``: the true :class:`PlantParams`, read back from the model (:func:`read_params`) after a change, so the
+    metrics never see a stale value; after a payload it is the equivalent uniform rod (the tilt body's mass
+    and centre of mass: the gravity torque exactly). After an inertial change (armature, payload)
+    ``mj_setConst`` recomputes the model's derived constants (``dof_invweight0``, which sets the softness of
+    the dry-friction constraint, ``body_subtreemass``, ...) on scratch data.
+    """
+
+    #: the per-joint parameters a change may set, and the MuJoCo array each lives in (on the drive joint)
+    PARAMS = {"J": "dof_armature", "Fs": "dof_frictionloss", "Fv": "dof_damping"}
+
+    def __init__(self, model: mujoco.MjModel) -> None:
+        self.model = model
+        self._dof = {j: int(model.joint(drive_joint(model, j)).dofadr[0]) for j in JOINTS}
+        self._act = {j: int(model.actuator(j).id) for j in JOINTS}
+        self._scratch: mujoco.MjData | None = None
+        self._true: PlantParams | None = None
+        self._tilt = model.body("tilt_link").id
+        self._rod = (float(model.body_mass[self._tilt]), np.array(model.body_ipos[self._tilt], dtype=float),
+                     np.array(model.body_inertia[self._tilt], dtype=float))
+
+    @property
+    def true(self) -> PlantParams:
+        """The plant's true parameters now."""
+        if self._true is None:
+            self._true = read_params(self.model)
+        return self._true
+
+    def _changed(self, inertial: bool) -> None:
+        if inertial:
+            if self._scratch is None:
+                self._scratch = mujoco.MjData(self.model)
+            mujoco.mj_setConst(self.model, self._scratch)
+        self._true = None  # read back when next asked for
+
+    def param(self, name: str, joint: str) -> float:
+        """The current value of per-joint parameter ``name`` (:data:`PARAMS`) of ``joint`` (SI)."""
+        return float(getattr(self.model, self.PARAMS[name])[self._dof[joint]])
+
+    def set_param(self, name: str, joint: str, value: float) -> None:
+        """Set per-joint parameter ``name`` of ``joint`` to ``value`` (kg·m², N·m or N·m·s/rad)."""
+        getattr(self.model, self.PARAMS[name])[self._dof[joint]] = value
+        self._changed(inertial=name == "J")
+
+    def check_payload(self) -> None:
+        """ModelError unless the tilt rod lies along its body's x axis (where a payload is placed)."""
+        _, ipos, _ = self._rod
+        if not np.allclose(self.model.body_iquat[self._tilt], [1.0, 0.0, 0.0, 0.0]) or not np.allclose(ipos[1:], 0.0):
+            raise ModelError("events: payload needs the tilt rod along its body's x axis (identity inertial frame)")
+
+    def set_payload(self, mass: float) -> None:
+        """A point mass ``mass`` (kg, 0: none) at the tilt rod's tip (distance l2 from the pivot): the tilt body's
+        mass, centre of mass and inertia about it change together (parallel axes); the rod's axial inertia stays."""
+        self.check_payload()
+        m2, ipos, inertia = self._rod
+        half = ipos[0]  # centre of mass of the rod at l2/2; the tip at l2 = 2·half
+        M = m2 + mass
+        c = (m2 * half + mass * 2.0 * half) / M
+        d_rod, d_tip = half - c, 2.0 * half - c
+        across = inertia[1] + m2 * d_rod**2 + mass * d_tip**2  # parallel axes, about the new centre of mass
+        b = self._tilt
+        self.model.body_mass[b] = M
+        self.model.body_ipos[b] = [c, 0.0, 0.0]
+        self.model.body_inertia[b] = [inertia[0], across, inertia[2] + m2 * d_rod**2 + mass * d_tip**2]
+        self._changed(inertial=True)
+
+    def torque_limit(self, joint: str) -> float:
+        """The actuator's symmetric limit of ``joint`` (N·m, from ``ctrlrange``)."""
+        return float(np.abs(self.model.actuator_ctrlrange[self._act[joint]]).min())
+
+    def set_torque_limit(self, joint: str, value: float) -> None:
+        """The actuator's ``ctrlrange`` of ``joint`` becomes ±``value`` (N·m)."""
+        self.model.actuator_ctrlrange[self._act[joint]] = (-value, value)

@@ -20,7 +20,7 @@ down (−0.1 count → count −1). The noise is a pre-drawn standard normal row
 The per-tick work is the numba kernel :func:`encoder_read`; its parameter vector
 (layout :data:`ENC_CPR` … :data:`ENC_OFFSET`) is a plain array so runtime events
 can change the resolution, drop the signal out, inject a glitch or a noise burst
-by writing one element.
+by one element; they do it through :meth:`Encoder.set` (its owner), never by index.
 """
 
 from __future__ import annotations
@@ -160,7 +160,7 @@ class Encoder:
     Attributes
     ----------
     params : f8[ENC_NPARAMS]
-        Kernel parameters; runtime events may write them (see ``ENC_*``).
+        Kernel parameters (see ``ENC_*``); changed at run time only through :meth:`set`.
     buf : f8[latency_samples + 1, n]
         Latency ring buffer (rad).
     head : i8[1]
@@ -191,15 +191,25 @@ class Encoder:
         zeros. The random generator is not reseeded (see :meth:`reseed`).
         """
         c = self.config
-        self.params[ENC_CPR] = float(c.counts_per_rev)
-        self.params[ENC_NOISE] = float(c.noise_counts)
-        self.params[ENC_HOLD] = 0.0
-        self.params[ENC_OFFSET] = 0.0
+        for name in self.SETTINGS:
+            self.set(name, self.configured(name))
         q0 = np.zeros(self.n) if q0 is None else np.asarray(q0, dtype=float).reshape(self.n)
         step = _TWO_PI / c.counts_per_rev
         self.buf[:] = np.floor(q0 * c.counts_per_rev / _TWO_PI) * step
         self.head[0] = 0
         self.out[:] = self.buf[0]
+
+    #: what may change while a run goes on (scenario events), and its slot in ``params``: the resolution
+    #: (counts/rev), the noise std (counts), dropout (1.0: the reading is held) and an offset (counts)
+    SETTINGS = {"counts_per_rev": ENC_CPR, "noise_counts": ENC_NOISE, "hold": ENC_HOLD, "offset_counts": ENC_OFFSET}
+
+    def configured(self, name: str) -> float:
+        """The value setting ``name`` (:data:`SETTINGS`) has after :meth:`reset`: the configuration's, or 0."""
+        return float(getattr(self.config, name, 0.0))
+
+    def set(self, name: str, value: float) -> None:
+        """Change setting ``name`` (:data:`SETTINGS`) to ``value``; it acts from the next read on."""
+        self.params[self.SETTINGS[name]] = value
 
     def reseed(self, seed: int | None) -> None:
         """Restart the noise generator from ``seed``."""

@@ -68,8 +68,8 @@ __all__ = ["CompiledEngine", "MAGIC", "HEADER", "mjdata_offsets", "control", "ke
 
 MAGIC = 0x5A17_7117_C0DE_0001
 # Header slots of the state block (int64; the float ones hold float64 bits).
-K, STOP, STATUS, AFB, NQ, NV, NU, DT, TIMESTEP, T_NEXT, KIND, TRUE_STATE = range(12)
-HEADER = 12
+K, STOP, STATUS, NQ, NV, NU, DT, TIMESTEP, T_NEXT, KIND, TRUE_STATE = range(11)
+HEADER = 11
 _SLOTS = 4  # per array: address, shape[0], shape[1], shape[2]
 
 # The mjData fields the kernel reads, in this order.
@@ -189,8 +189,8 @@ ARRAY_KINDS = ("i1", "i1", "i1",            # qadr, dadr, uadr
                "f1", "f2", "i1",            # encoder params, buf, head
                "f3", "f2", "f2",            # observer Ad, Bd, x
                "f2", "f1", "f1", "f2", "f1",  # law gains, scal, int_e, mem, phi
-               "f2", "f2", "f2", "f2",      # work, est, law out, record (row k goes to _tick)
-               "i1", "f2")                  # encoder qpos addresses, cogging (after the afb flag)
+               "f2", "f2", "f2", "f2", "f2",  # work, est, law out, signals, record (row k goes to _tick)
+               "i1", "f2")                  # encoder qpos addresses, cogging
 
 
 @numba.cfunc(types.void(types.voidptr, types.voidptr), cache=True)
@@ -227,8 +227,8 @@ def control(m, d):  # noqa: ANN001, ANN201 - the mjcb_control signature
         _f1(b, 6), _f2(b, 7), _i1(b, 8),
         _f3(b, 9), _f2(b, 10), _f2(b, 11),
         _f2(b, 12), _f1(b, 13), _f1(b, 14), _f2(b, 15), _f1(b, 16),
-        _f2(b, 17), _f2(b, 18), _f2(b, 19), _f2(b, 20)[k],
-        b[AFB] != 0, _i1(b, 21), _f2(b, 22), b[KIND], b[TRUE_STATE] != 0,
+        _f2(b, 17), _f2(b, 18), _f2(b, 19), _f2(b, 20), _f2(b, 21)[k],
+        _i1(b, 22), _f2(b, 23), b[KIND], b[TRUE_STATE] != 0,
     )
     k += 1
     b[K] = k
@@ -320,8 +320,7 @@ class CompiledEngine:
         """Loop state into the state block, and the arrays' addresses when they are not the ones last packed."""
         loop, b, bf = self.loop, self.block, self._fblock
         m = loop.model
-        # AFB: Φ̂ has a J column (LawConfig.has_J), so the tick records Ĵ
-        b[K], b[STOP], b[STATUS], b[AFB] = loop._k, loop._stop, STATUS_OK, int(bool(loop.law.config.has_J))
+        b[K], b[STOP], b[STATUS] = loop._k, loop._stop, STATUS_OK
         b[NQ], b[NV], b[NU] = m.nq, m.nv, m.nu
         b[KIND], b[TRUE_STATE] = getattr(loop.law, "kind", 0), int(loop.true_state)  # control.KINDS' dispatch id
         bf[DT], bf[TIMESTEP], bf[T_NEXT] = loop.control_dt, m.opt.timestep, loop._t_next

@@ -8,10 +8,13 @@ applies, an ``end``. Before a run,
 (:class:`~pantilt_mj.sim.loop.ClosedLoop`) executes:
 
 * **actions** (:class:`~pantilt_mj.sim.loop.Action`), applied in Python at the
-  control tick an event falls on, before that tick's first physics step: plant
-  changes (``dof_armature``, ``dof_frictionloss``, ``dof_damping``, the tilt
-  body's mass properties), encoder faults (the encoder's ``params`` vector)
-  and actuator faults (the law's ``G_TAUMAX`` row and ``actuator_ctrlrange``);
+  control tick an event falls on, before that tick's first physics step, each
+  through the owner of what it changes: plant changes through the plant
+  (:class:`~pantilt_mj.plant.model.Plant`: armature, friction, damping, the
+  tilt body's mass properties, and the truth the metrics read), encoder faults
+  through the encoder (``Encoder.set``) and actuator faults through the loop
+  (``ClosedLoop.set_torque_limit``: MuJoCo's ``ctrlrange`` and the controller's
+  saturation together). Each event class compiles itself (its ``compile``);
 * a **disturbance** array ``(ticks, n)`` of external joint torques (N·m),
   written to ``qfrc_applied`` by the tick kernel; several torque events add up.
 
@@ -30,9 +33,8 @@ Semantics, per event kind (the keys are in scenarios/README.md):
   target at ``end`` (required), updated every :data:`DRIFT_UPDATE_S` (10 ms,
   to keep the tick cheap), then holds the target. ``scale`` is relative to the
   model's nominal value (the compiled MJCF with the scenario's overrides).
-  After an inertial change (armature, payload) ``mj_setConst`` recomputes the
-  model's derived constants (``dof_invweight0``, which sets the softness of
-  the dry-friction constraint, ``body_subtreemass``, ...) on scratch data.
+  After an inertial change (armature, payload) the plant recomputes the
+  model's derived constants (``mj_setConst``).
 * ``payload``: a point mass at the tilt rod's tip (distance l2 from the tilt
   pivot, on the rod's axis), e.g. a heavier camera: the tilt body's mass,
   centre of mass and inertia about the new centre of mass change consistently
@@ -62,20 +64,17 @@ later event may change the same parameter again.
 
 from __future__ import annotations
 
-import copy
 import math
-from collections.abc import Sequence
-from typing import TYPE_CHECKING, Annotated, Literal, Union
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING, Annotated, ClassVar, Literal, Union, get_args
 
 import numpy as np
 from pydantic import AliasChoices, BaseModel, ConfigDict, Field, model_validator
 
 if TYPE_CHECKING:  # pragma: no cover
-    import mujoco
-
+    from ..plant.model import Plant
     from ..sensing.encoder import Encoder
-    from ..control.hybrid import HybridLaw
-    from .loop import Action
+    from .loop import Action, ClosedLoop
 
 __all__ = [
     "DRIFT_UPDATE_S", "Event", "EVENT_KINDS", "compile_events", "event_spans", "event_records",
@@ -133,13 +132,46 @@ class _EventBase(BaseModel):
     def name(self) -> str:
         return self.label or self.describe()
 
+    def compile(self, c: "_Compiler", index: int) -> None:  # pragma: no cover - every kind overrides it
+        """Add what this event does to the run being compiled (``index``: its place in the scenario's list)."""
+        raise NotImplementedError(self.kind)  # type: ignore[attr-defined]
+
+
+class _Change(_EventBase):
+    """An event that sets one parameter (its :meth:`resource`) through the parameter's owner, and puts it
+    back at ``end`` (where the kind has one)."""
+
+    def setter(self, c: "_Compiler") -> "_Setter":  # pragma: no cover - every kind overrides it
+        """How this kind's parameter is read (its nominal value) and written (through its owner)."""
+        raise NotImplementedError
+
+    def target(self, nominal: float) -> float:  # pragma: no cover - every kind overrides it
+        """The value the event sets, given the parameter's nominal value."""
+        raise NotImplementedError
+
+    def restore_tick(self, c: "_Compiler", k0: int) -> int | None:
+        """The tick the replaced value comes back (None: a permanent change)."""
+        end = self.t_end()
+        return None if end is None else max(c.tick(end), k0 + 1)
+
+    def compile(self, c: "_Compiler", index: int) -> None:
+        s, res = c.setter(self), self.resource()
+        before, target, k0 = c.current(res, s.nominal), self.target(s.nominal), c.tick(self.start)
+        c.act(k0, s, target, self.name())
+        back = self.restore_tick(c, k0)
+        if back is None:
+            c.hold(res, target)
+        else:
+            c.act(back, s, before, self.name())
+            c.hold(res, before)
+
 
 def _fmt(x: float) -> str:
     return f"{x:g}"
 
 
 # -- plant changes ------------------------------------------------------------
-class _PlantChange(_EventBase):
+class _PlantChange(_Change):
     profile: Literal["step", "drift"] = Field(
         "step", description="'step': new value at start (old one back at end, if given); "
                             "'drift': linear ramp from start to end (required), then held")
@@ -153,6 +185,19 @@ class _PlantChange(_EventBase):
     def describe(self) -> str:
         return f"{self._what()} ({self.profile})"
 
+    def compile(self, c: "_Compiler", index: int) -> None:
+        if self.profile != "drift":
+            super().compile(c, index)
+            return
+        s, res = c.setter(self), self.resource()
+        before, target = c.current(res, s.nominal), self.target(s.nominal)
+        k0, k1 = c.tick(self.start), c.tick(self.end)  # type: ignore[arg-type]
+        span = max(k1 - k0, 1)
+        for k in range(k0, k1, c.drift_every):
+            c.act(k, s, before + (target - before) * (k - k0) / span, self.name())
+        c.act(k1, s, target, self.name())
+        c.hold(res, target)
+
     def _what(self) -> str:  # pragma: no cover - overridden
         return self.kind  # type: ignore[attr-defined]
 
@@ -162,6 +207,7 @@ class _JointParamChange(_PlantChange):
     scale: float | None = Field(None, ge=0, description="new value as a multiple of the nominal value (give value or scale)")
 
     _unit = ""
+    _param: ClassVar[str] = ""  # the plant's parameter (Plant.PARAMS)
 
     @model_validator(mode="after")
     def _one_of(self) -> "_JointParamChange":
@@ -172,6 +218,13 @@ class _JointParamChange(_PlantChange):
 
     def resource(self) -> tuple[str, ...]:
         return (self.kind, self.joint)  # type: ignore[attr-defined]
+
+    def setter(self, c: "_Compiler") -> "_Setter":
+        name, joint = self._param, self.joint
+        return _Setter(c.plant.param(name, joint), lambda loop, v: loop.plant.set_param(name, joint, v))
+
+    def target(self, nominal: float) -> float:
+        return self.value if self.value is not None else self.scale * nominal  # type: ignore[attr-defined]
 
     def _what(self) -> str:
         v = f"×{_fmt(self.scale)}" if self.scale is not None else f"{_fmt(self.value)} {self._unit}"  # type: ignore[attr-defined]
@@ -184,6 +237,7 @@ class MotorInertia(_JointParamChange):
     kind: Literal["motor_inertia"]
     value: float | None = Field(None, ge=0, description="kg·m², new motor inertia (armature)")
     _unit = "kg·m²"
+    _param: ClassVar[str] = "J"
 
 
 class StaticFriction(_JointParamChange):
@@ -192,6 +246,7 @@ class StaticFriction(_JointParamChange):
     kind: Literal["static_friction"]
     value: float | None = Field(None, ge=0, description="N·m, new static friction (frictionloss)")
     _unit = "N·m"
+    _param: ClassVar[str] = "Fs"
 
 
 class ViscousFriction(_JointParamChange):
@@ -200,6 +255,7 @@ class ViscousFriction(_JointParamChange):
     kind: Literal["viscous_friction"]
     value: float | None = Field(None, ge=0, description="N·m·s/rad, new viscous friction (damping)")
     _unit = "N·m·s/rad"
+    _param: ClassVar[str] = "Fv"
 
 
 class Payload(_PlantChange):
@@ -212,6 +268,13 @@ class Payload(_PlantChange):
     def resource(self) -> tuple[str, ...]:
         return ("payload",)
 
+    def setter(self, c: "_Compiler") -> "_Setter":
+        c.plant.check_payload()
+        return _Setter(0.0, lambda loop, v: loop.plant.set_payload(v))
+
+    def target(self, nominal: float) -> float:
+        return self.mass
+
     def _what(self) -> str:
         return f"payload +{_fmt(self.mass)} kg at the tilt tip"
 
@@ -219,6 +282,21 @@ class Payload(_PlantChange):
 # -- torque disturbances ----------------------------------------------------
 class _Torque(_EventBase):
     joint: Joint = Field(description="the joint")
+
+    def last_tick(self, c: "_Compiler", k0: int) -> int:
+        """One past the last tick the torque acts on."""
+        end = self.t_end()
+        return c.ticks if end is None else min(c.ticks, c.tick(end))
+
+    def torque(self, c: "_Compiler", t: np.ndarray, index: int) -> np.ndarray | float:  # pragma: no cover
+        """The torque (N·m) at run times ``t`` (s)."""
+        raise NotImplementedError
+
+    def compile(self, c: "_Compiler", index: int) -> None:
+        k0 = c.tick(self.start)
+        k1 = self.last_tick(c, k0)
+        if k1 > k0:
+            c.add_torque(_JOINTS.index(self.joint), k0, k1, self.torque(c, np.arange(k0, k1) * c.dt, index))
 
 
 class TorqueSine(_Torque):
@@ -230,6 +308,10 @@ class TorqueSine(_Torque):
         "trajectory", description="s; 'trajectory': the desired trajectory's period (2π s for eq 42)")
     phase: float = Field(0.0, description="rad")
 
+    def torque(self, c: "_Compiler", t: np.ndarray, index: int) -> np.ndarray:
+        P = c.period if self.period == "trajectory" else float(self.period)
+        return self.amplitude * np.sin(2.0 * np.pi * t / P + self.phase)
+
     def describe(self) -> str:
         p = "T" if self.period == "trajectory" else f"{_fmt(self.period)} s"
         return f"sine {_fmt(self.amplitude)} N·m, period {p}, on {self.joint}"
@@ -240,6 +322,9 @@ class TorqueStep(_Torque):
 
     kind: Literal["torque_step"]
     value: float = Field(description="N·m")
+
+    def torque(self, c: "_Compiler", t: np.ndarray, index: int) -> float:
+        return self.value
 
     def describe(self) -> str:
         return f"step {_fmt(self.value)} N·m on {self.joint}"
@@ -261,6 +346,12 @@ class TorquePulse(_Torque):
     def t_end(self) -> float:
         return self.start + self.width
 
+    def last_tick(self, c: "_Compiler", k0: int) -> int:
+        return min(c.ticks, max(super().last_tick(c, k0), k0 + 1))  # at least one tick
+
+    def torque(self, c: "_Compiler", t: np.ndarray, index: int) -> float:
+        return self.value
+
     def describe(self) -> str:
         return f"pulse {_fmt(self.value)} N·m for {_fmt(self.width)} s on {self.joint}"
 
@@ -273,20 +364,34 @@ class TorqueRandom(_Torque):
     bandwidth: float = Field(gt=0, description="Hz, highest frequency kept (at most half the control rate)")
     seed: int | None = Field(None, ge=0, description="seed of this event's draw (default: from simulation.seed and the event's index)")
 
+    def torque(self, c: "_Compiler", t: np.ndarray, index: int) -> np.ndarray:
+        ss = np.random.SeedSequence([self.seed]) if self.seed is not None else np.random.SeedSequence([c.seed, index, 7])
+        return _band_limited(np.random.default_rng(ss), len(t), c.dt, self.bandwidth, self.std)
+
     def describe(self) -> str:
         return f"random {_fmt(self.std)} N·m RMS, ≤ {_fmt(self.bandwidth)} Hz, on {self.joint}"
 
 
 # -- sensor faults ------------------------------------------------------------
-class _EncoderFault(_EventBase):
+class _EncoderFault(_Change):
+    _setting: ClassVar[str] = ""  # the encoder's setting (Encoder.SETTINGS)
+
     def resource(self) -> tuple[str, ...]:
         return (self.kind,)  # type: ignore[attr-defined]
+
+    def setter(self, c: "_Compiler") -> "_Setter":
+        name = self._setting
+        return _Setter(c.encoder.configured(name), lambda loop, v: loop.encoder.set(name, v))
 
 
 class EncoderDropout(_EncoderFault):
     """The encoder reading is held at its last value (both joints); end default: the run's end."""
 
     kind: Literal["encoder_dropout"]
+    _setting: ClassVar[str] = "hold"
+
+    def target(self, nominal: float) -> float:
+        return 1.0
 
     def describe(self) -> str:
         return "encoder dropout (reading held)"
@@ -297,6 +402,13 @@ class EncoderGlitch(_EncoderFault):
 
     kind: Literal["encoder_glitch"]
     counts: int = Field(description="counts added to the count (nonzero; 2π/counts_per_rev rad each)")
+    _setting: ClassVar[str] = "offset_counts"
+
+    def target(self, nominal: float) -> float:
+        return float(self.counts)
+
+    def restore_tick(self, c: "_Compiler", k0: int) -> int | None:
+        return k0 + 1 if self.end is None else super().restore_tick(c, k0)  # default: one control tick
 
     @model_validator(mode="after")
     def _nonzero(self) -> "EncoderGlitch":
@@ -313,6 +425,10 @@ class EncoderNoise(_EncoderFault):
 
     kind: Literal["encoder_noise"]
     noise_counts: float = Field(ge=0, description="counts, std of the additive Gaussian noise during the event")
+    _setting: ClassVar[str] = "noise_counts"
+
+    def target(self, nominal: float) -> float:
+        return self.noise_counts
 
     def describe(self) -> str:
         return f"encoder noise {_fmt(self.noise_counts)} counts std"
@@ -323,13 +439,17 @@ class EncoderResolution(_EncoderFault):
 
     kind: Literal["encoder_resolution"]
     counts_per_rev: int = Field(gt=0, description="counts per revolution during the event")
+    _setting: ClassVar[str] = "counts_per_rev"
+
+    def target(self, nominal: float) -> float:
+        return float(self.counts_per_rev)
 
     def describe(self) -> str:
         return f"encoder {self.counts_per_rev} counts/rev"
 
 
 # -- actuator faults ----------------------------------------------------------
-class TorqueLimit(_EventBase):
+class TorqueLimit(_Change):
     """The actuator's torque limit of one joint is reduced (law saturation and ctrlrange together); permanent without end."""
 
     kind: Literal["torque_limit"]
@@ -346,6 +466,13 @@ class TorqueLimit(_EventBase):
     def resource(self) -> tuple[str, ...]:
         return ("torque_limit", self.joint)
 
+    def setter(self, c: "_Compiler") -> "_Setter":
+        j = _JOINTS.index(self.joint)
+        return _Setter(c.plant.torque_limit(self.joint), lambda loop, v: loop.set_torque_limit(j, v))
+
+    def target(self, nominal: float) -> float:
+        return self.value if self.value is not None else self.scale * nominal
+
     def describe(self) -> str:
         v = f"×{_fmt(self.scale)}" if self.scale is not None else f"{_fmt(self.value)} N·m"
         return f"torque limit {self.joint} → {v}"
@@ -353,7 +480,7 @@ class TorqueLimit(_EventBase):
 
 EVENT_CLASSES = (MotorInertia, StaticFriction, ViscousFriction, Payload, TorqueSine, TorqueStep, TorquePulse,
                  TorqueRandom, EncoderDropout, EncoderGlitch, EncoderNoise, EncoderResolution, TorqueLimit)
-EVENT_KINDS: tuple[str, ...] = tuple(c.model_fields["kind"].annotation.__args__[0] for c in EVENT_CLASSES)
+EVENT_KINDS: tuple[str, ...] = tuple(get_args(c.model_fields["kind"].annotation)[0] for c in EVENT_CLASSES)
 
 Event = Annotated[
     Union[MotorInertia, StaticFriction, ViscousFriction, Payload, TorqueSine, TorqueStep, TorquePulse,
@@ -434,43 +561,69 @@ def _tick_of(t: float, dt: float) -> int:
 
 
 class _Setter:
-    """Writes one runtime parameter; knows its nominal value."""
+    """One runtime parameter: its nominal value and ``write(loop, v)``, which sets it through its owner."""
 
-    def __init__(self, nominal: float, write) -> None:  # noqa: ANN001
+    def __init__(self, nominal: float, write: Callable[["ClosedLoop", float], None]) -> None:
         self.nominal = float(nominal)
         self.write = write
 
 
-def _payload_writer(model: "mujoco.MjModel", scratch: "mujoco.MjData"):  # noqa: ANN202
-    import mujoco
+class _Compiler:
+    """What compiling an event list builds (the actions, the disturbance torques, one setter per parameter
+    changed, the value each parameter holds after the events compiled so far) and the run's facts."""
 
-    from ..errors import ModelError
+    def __init__(self, plant: "Plant", encoder: "Encoder", ticks: int, dt: float, seed: int, period: float) -> None:
+        from .loop import Action
 
-    b = model.body("tilt_link").id
-    m2 = float(model.body_mass[b])
-    ipos = np.array(model.body_ipos[b], dtype=float)
-    inertia = np.array(model.body_inertia[b], dtype=float)
-    if not np.allclose(model.body_iquat[b], [1.0, 0.0, 0.0, 0.0]) or not np.allclose(ipos[1:], 0.0):
-        raise ModelError("events: payload needs the tilt rod along its body's x axis (identity inertial frame)")
-    half = ipos[0]  # centre of mass of the rod at l2/2; the tip at l2 = 2·half
+        self.plant, self.encoder, self.ticks, self.dt, self.seed, self.period = plant, encoder, ticks, dt, seed, period
+        self.drift_every = max(1, int(round(DRIFT_UPDATE_S / dt)))
+        self.actions: list[Action] = []
+        self.dist = np.zeros((ticks, len(_JOINTS)))
+        self._setters: dict[tuple[str, ...], _Setter] = {}
+        self._current: dict[tuple[str, ...], float] = {}
+        self._action = Action
 
-    def write(mp: float) -> None:
-        M = m2 + mp
-        c = (m2 * half + mp * 2.0 * half) / M
-        d_rod, d_tip = half - c, 2.0 * half - c
-        across = inertia[1] + m2 * d_rod**2 + mp * d_tip**2  # parallel axes, about the new centre of mass
-        model.body_mass[b] = M
-        model.body_ipos[b] = [c, 0.0, 0.0]
-        model.body_inertia[b] = [inertia[0], across, inertia[2] + m2 * d_rod**2 + mp * d_tip**2]
-        mujoco.mj_setConst(model, scratch)
+    def tick(self, t: float) -> int:
+        return _tick_of(t, self.dt)
 
-    return write
+    def setter(self, ev: _Change) -> _Setter:
+        """The setter of ``ev``'s parameter (one per parameter, shared by every event that changes it)."""
+        res = ev.resource()
+        if res not in self._setters:
+            self._setters[res] = ev.setter(self)
+        return self._setters[res]
+
+    def current(self, res: tuple[str, ...], nominal: float) -> float:
+        """What parameter ``res`` holds after the events compiled so far (its nominal value before any)."""
+        return self._current.get(res, nominal)
+
+    def hold(self, res: tuple[str, ...], v: float) -> None:
+        self._current[res] = v
+
+    def act(self, tick: int, s: _Setter, v: float, label: str) -> None:
+        """At ``tick`` (dropped when after the run), write ``v`` through ``s``."""
+        if tick < self.ticks:
+            self.actions.append(self._action(tick=tick, apply=lambda loop, k, s=s, v=float(v): s.write(loop, v),
+                                             label=label))
+
+    def add_torque(self, j: int, k0: int, k1: int, tau: np.ndarray | float) -> None:
+        """Add ``tau`` (N·m) to joint ``j``'s disturbance over ticks [k0, k1)."""
+        self.dist[k0:k1, j] += tau
+
+    def restore(self) -> None:
+        """The first action (tick -1: the loop applies it at reset): every changed parameter back to nominal."""
+        setters = list(self._setters.values())
+        if setters:
+            def restore(loop: "ClosedLoop", k: int) -> None:
+                for s in setters:
+                    s.write(loop, s.nominal)
+
+            self.actions.insert(0, self._action(tick=-1, apply=restore, label="nominal parameters"))
 
 
 def compile_events(
     events: Sequence[_EventBase],
-    model: "mujoco.MjModel",
-    law: "HybridLaw",
+    plant: "Plant",
     encoder: "Encoder",
     ticks: int,
     dt: float,
@@ -479,155 +632,20 @@ def compile_events(
 ) -> tuple[list["Action"], np.ndarray]:
     """Actions and the ``(ticks, n)`` disturbance torque array for ``events`` on a run of ``ticks`` ticks.
 
-    ``period`` is the trajectory's period (for ``torque_sine`` with
-    ``period = "trajectory"``). Events after the run (a shortened
-    ``--duration``) are dropped. The first action (tick -1: the loop applies it
-    at reset, before the first physics step) restores every parameter an
-    event touches to its nominal value, so the loop can be run again.
+    Each event compiles itself (its ``compile``); the actions change the plant, the encoder and the
+    actuator through their owners (:class:`~pantilt_mj.plant.model.Plant`, :meth:`Encoder.set
+    <pantilt_mj.sensing.encoder.Encoder.set>`, :meth:`ClosedLoop.set_torque_limit
+    <pantilt_mj.sim.loop.ClosedLoop.set_torque_limit>`) of the loop they are applied to; ``plant`` and
+    ``encoder`` give the nominal values. ``period`` is the trajectory's period (for ``torque_sine`` with
+    ``period = "trajectory"``). Events after the run (a shortened ``--duration``) are dropped. The first
+    action (tick -1: the loop applies it at reset, before the first physics step) restores every parameter
+    an event touches to its nominal value, so the loop can be run again.
     """
-    import mujoco
-
-    from ..sensing.encoder import ENC_CPR, ENC_HOLD, ENC_NOISE, ENC_OFFSET
-    from ..control.hybrid import G_TAUMAX
-    from .loop import Action
-
-    n = len(_JOINTS)
-    dist = np.zeros((ticks, n))
-    from ..plant.model import drive_joint
-
-    dadr = {j: int(model.joint(drive_joint(model, j)).dofadr[0]) for j in _JOINTS}  # J, Fs, Fv live on the drive
-    uadr = {j: int(model.actuator(j).id) for j in _JOINTS}
-    scratch = mujoco.MjData(model)
-    setters: dict[tuple[str, ...], _Setter] = {}
-
-    def true_update(loop: object, field: str, j: str, v: float) -> None:
-        tp = None if loop is None else loop.true_params
-        if tp is not None:
-            vals = list(getattr(tp, field))
-            vals[_JOINTS.index(j)] = float(v)
-            # a copy with one field replaced; PlantParams' validation (~0.4 ms) is skipped: v is a
-            # validated, non-negative event value, and a drift writes it every 10 ms
-            new = copy.copy(tp)
-            object.__setattr__(new, field, tuple(vals))
-            loop.true_params = new
-
-    def setter(res: tuple[str, ...]) -> _Setter:
-        if res in setters:
-            return setters[res]
-        kind = res[0]
-        if kind in ("motor_inertia", "static_friction", "viscous_friction"):
-            arr = {"motor_inertia": model.dof_armature, "static_friction": model.dof_frictionloss,
-                   "viscous_friction": model.dof_damping}[kind]
-            field = {"motor_inertia": "J", "static_friction": "Fs", "viscous_friction": "Fv"}[kind]
-            j = res[1]
-            a = dadr[j]
-            inertial = kind == "motor_inertia"
-
-            def write(v: float, loop: object = None, arr=arr, a=a, j=j, field=field, inertial=inertial) -> None:  # noqa: ANN001
-                arr[a] = v
-                if inertial:
-                    mujoco.mj_setConst(model, scratch)
-                true_update(loop, field, j, v)
-
-            s = _Setter(arr[a], write)
-        elif kind == "payload":
-            pw = _payload_writer(model, scratch)
-            s = _Setter(0.0, lambda v, loop=None: pw(v))
-        elif kind == "torque_limit":
-            j = res[1]
-            ji, u = _JOINTS.index(j), uadr[j]
-
-            def write(v: float, loop: object = None, ji=ji, u=u) -> None:  # noqa: ANN001
-                law.gains[G_TAUMAX, ji] = v
-                model.actuator_ctrlrange[u] = (-v, v)
-
-            s = _Setter(law.gains[G_TAUMAX, ji], write)
-        else:
-            idx = {"encoder_dropout": ENC_HOLD, "encoder_glitch": ENC_OFFSET, "encoder_noise": ENC_NOISE,
-                   "encoder_resolution": ENC_CPR}[kind]
-            nominal = {"encoder_dropout": 0.0, "encoder_glitch": 0.0,
-                       "encoder_noise": float(encoder.config.noise_counts),
-                       "encoder_resolution": float(encoder.config.counts_per_rev)}[kind]
-
-            def write(v: float, loop: object = None, idx=idx) -> None:  # noqa: ANN001
-                encoder.params[idx] = v
-
-            s = _Setter(nominal, write)
-        setters[res] = s
-        return s
-
-    actions: list[Action] = []
-
-    def act(tick: int, s: _Setter, v: float, label: str) -> None:
-        if tick < ticks:
-            actions.append(Action(tick=tick, apply=lambda loop, k, s=s, v=float(v): s.write(v, loop), label=label))
-
-    order = sorted(range(len(events)), key=lambda i: events[i].start)
-    current: dict[tuple[str, ...], float] = {}
-    drift_every = max(1, int(round(DRIFT_UPDATE_S / dt)))
-    for i in order:
-        ev = events[i]
-        label = ev.name()
-        k0 = _tick_of(ev.start, dt)
-        res = ev.resource()
-        if res is None:  # a torque: into the disturbance array
-            j = _JOINTS.index(ev.joint)  # type: ignore[attr-defined]
-            end = ev.t_end()
-            k1 = ticks if end is None else min(ticks, _tick_of(end, dt))
-            if isinstance(ev, TorquePulse):
-                k1 = min(ticks, max(k1, k0 + 1))
-            if k1 <= k0:
-                continue
-            t = np.arange(k0, k1) * dt
-            if isinstance(ev, TorqueSine):
-                P = period if ev.period == "trajectory" else float(ev.period)
-                dist[k0:k1, j] += ev.amplitude * np.sin(2.0 * np.pi * t / P + ev.phase)
-            elif isinstance(ev, (TorqueStep, TorquePulse)):
-                dist[k0:k1, j] += ev.value
-            elif isinstance(ev, TorqueRandom):
-                ss = np.random.SeedSequence([ev.seed]) if ev.seed is not None else np.random.SeedSequence([seed, i, 7])
-                dist[k0:k1, j] += _band_limited(np.random.default_rng(ss), k1 - k0, dt, ev.bandwidth, ev.std)
-            continue
-        s = setter(res)
-        before = current.get(res, s.nominal)
-        if isinstance(ev, (MotorInertia, StaticFriction, ViscousFriction, TorqueLimit)):
-            target = ev.value if ev.value is not None else ev.scale * s.nominal
-        elif isinstance(ev, Payload):
-            target = ev.mass
-        elif isinstance(ev, EncoderDropout):
-            target = 1.0
-        elif isinstance(ev, EncoderGlitch):
-            target = float(ev.counts)
-        elif isinstance(ev, EncoderNoise):
-            target = ev.noise_counts
-        elif isinstance(ev, EncoderResolution):
-            target = float(ev.counts_per_rev)
-        else:  # pragma: no cover - every kind is handled above
-            raise AssertionError(ev.kind)
-        if isinstance(ev, _PlantChange) and ev.profile == "drift":
-            k1 = _tick_of(ev.end, dt)  # type: ignore[arg-type]
-            span = max(k1 - k0, 1)
-            for k in range(k0, k1, drift_every):
-                act(k, s, before + (target - before) * (k - k0) / span, label)
-            act(k1, s, target, label)
-            current[res] = target
-        else:
-            act(k0, s, target, label)
-            end = ev.t_end()
-            if isinstance(ev, EncoderGlitch) and end is None:
-                act(k0 + 1, s, before, label)
-                current[res] = before
-            elif end is not None:
-                act(max(_tick_of(end, dt), k0 + 1), s, before, label)
-                current[res] = before
-            else:
-                current[res] = target
-    if setters:
-        def restore(loop: object, k: int) -> None:
-            for s in setters.values():
-                s.write(s.nominal, loop)
-        actions.insert(0, Action(tick=-1, apply=restore, label="nominal parameters"))
-    return actions, dist
+    c = _Compiler(plant, encoder, ticks, dt, seed, period)
+    for i in sorted(range(len(events)), key=lambda i: events[i].start):
+        events[i].compile(c, i)
+    c.restore()
+    return c.actions, c.dist
 
 
 def _band_limited(rng: np.random.Generator, m: int, dt: float, bandwidth: float, std: float) -> np.ndarray:

@@ -35,10 +35,10 @@ import numpy as np
 from ..control.base import KIND_USER
 from ..control.hybrid import HybridLaw
 from ..plant.dynamics import PlantParams
-from ..plant.model import JOINTS, drive_joint, encoder_qadr
+from ..plant.model import JOINTS, Plant, drive_joint, encoder_qadr
 from ..sensing.encoder import Encoder
 from ..sensing.observer import CascadedHGO
-from .record import Record
+from .record import FIELDS, Record
 from .tick import REASONS, STATUS_FAULT, STATUS_OK, _actuate, _sense, _tick, _true_state, loop_callback_installed
 from .tick import register_run_callback
 
@@ -104,9 +104,10 @@ class ClosedLoop:
     "link" (default: motor on a compliant plant, else link; see
     :func:`pantilt_mj.plant.model.encoder_qadr`). ``cogging``: (2, n) amplitude
     [N·m] and periods per revolution of A sin(N q) on the drive joints
-    (default none). ``true_params``: the plant's true
-    parameters (events keep it current) and ``reference_period``: the
-    trajectory's T, both for the metrics; the loop itself does not use them.
+    (default none). ``plant``: the model's owner (:class:`pantilt_mj.plant.model.Plant`, default one of
+    ``model``), through which events change it; ``true_params`` is its truth, current after every
+    change, and ``reference_period`` the trajectory's T, both for the metrics; the loop itself does not
+    use them. The actuator's limits change through :meth:`set_torque_limit`.
     ``compute_delay_ticks``: the torque computed at tick k is applied at tick
     k + d (zero torque before tick d). ``law``: any controller of
     :mod:`pantilt_mj.control.base` (the hybrid law, a baseline, a user's
@@ -123,7 +124,7 @@ class ClosedLoop:
     disturbance: np.ndarray | None = None
     actions: Sequence[Action] = ()
     noise_always: bool = False
-    true_params: PlantParams | None = None
+    plant: Plant | None = None
     reference_period: float | None = None
     encoder_side: str | None = None
     cogging: np.ndarray | None = None
@@ -150,6 +151,10 @@ class ClosedLoop:
         if m.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4:
             from ..errors import UserError
             raise UserError("plant.model: RK4 integrator calls mjcb_control four times a step; use implicitfast or Euler")
+        if self.plant is None:
+            self.plant = Plant(m)
+        elif self.plant.model is not m:
+            raise ValueError("plant: must own the loop's model")
         self.ticks = self.desired.shape[0]
         self.qadr = np.array([m.joint(j).qposadr[0] for j in JOINTS], dtype=np.int64)
         self.dadr = np.array([m.joint(j).dofadr[0] for j in JOINTS], dtype=np.int64)
@@ -166,21 +171,36 @@ class ClosedLoop:
         if self.disturbance is None:
             self.disturbance = np.zeros((self.ticks, self.n))
         self.noise = self.encoder.draw_noise(self.ticks, always=self.noise_always)
-        self.record = Record(n=self.n, capacity=self.ticks)
+        taken = [s.name for s in self.law.signals if s.name in FIELDS or s.name == "t"]
+        if taken:
+            from ..errors import UserError
+            raise UserError(f"controller.kind: signal name {taken[0]!r} is taken by a record field")
+        self.record = Record(n=self.n, capacity=self.ticks, signals=self.law.signals)
         self._work = np.zeros((4 + self.compute_delay_ticks, self.n))
         self._est = np.zeros((3, self.n))
         self._actions = sorted(self.actions, key=lambda a: a.tick)
 
+    @property
+    def true_params(self) -> PlantParams:
+        """The plant's true parameters now (the plant keeps them current through every change)."""
+        return self.plant.true
+
+    def set_torque_limit(self, j: int, value: float) -> None:
+        """The actuator limit of joint ``j`` becomes ``value`` (N·m): MuJoCo's ``ctrlrange`` (the plant) and the
+        controller's saturation (its interface) together, from the next tick on."""
+        self.plant.set_torque_limit(JOINTS[j], value)
+        self.law.set_torque_limit(j, value)
+
     # -- the callback -----------------------------------------------------
     def tick_arrays(self) -> tuple[np.ndarray, ...]:
         """The arrays of :func:`_tick` after the MuJoCo ones, in its argument order: up to the whole
-        record, whose row k the tick gets, then (after the ``afb`` flag) ``eadr`` and the cogging array
-        (the compiled engine unpacks the same list)."""
+        record, whose row k the tick gets, then ``eadr`` and the cogging array (the compiled engine unpacks
+        the same list)."""
         enc, obs, law = self.encoder, self.observer, self.law
         return (self.qadr, self.dadr, self.uadr, self.desired, self.noise, self.disturbance,
                 enc.params, enc.buf, enc.head, obs.Ad, obs.Bd, obs.x,
                 law.gains, law.scal, law.int_e, law.mem, law.phi,
-                self._work, self._est, law.out, self.record.data, self.eadr, self._cog)
+                self._work, self._est, law.out, law.sig, self.record.data, self.eadr, self._cog)
 
     def _callback(self, m: mujoco.MjModel, d: mujoco.MjData) -> None:
         if d.time < self._t_next or self._k >= self._stop:
@@ -195,7 +215,7 @@ class ClosedLoop:
                     return
             else:
                 status = _tick(k, self.control_dt, d.qpos, d.qvel, d.qacc, d.ctrl, d.qfrc_applied,
-                               *arrays, rec[k], self.law.config.has_J, eadr, cog, kind, self.true_state)
+                               *arrays, rec[k], eadr, cog, kind, self.true_state)
         except Exception as exc:  # noqa: BLE001 - as the compiled engine: the run ends, the process goes on
             print(f"pantilt_mj: tick {k}: {type(exc).__name__}: {exc}", file=sys.stderr)
             self._stop, self._reason = k, REASONS[STATUS_FAULT]
@@ -214,7 +234,7 @@ class ClosedLoop:
         """A user's controller: compiled sensing, the Python step, compiled actuation; -1 when the step failed
         (the run ends with its reason, ``ctrl`` zero, that tick not recorded)."""
         (qadr, dadr, uadr, desired, noise, dist, enc_p, enc_b, enc_h, Ad, Bd, obs_x,
-         gains, _scal, _int_e, _mem, phi, work, est, out) = arrays
+         gains, _scal, _int_e, _mem, _phi, work, est, out, sig) = arrays
         _sense(k, d.qpos, qadr, eadr, noise, enc_p, enc_b, enc_h, Ad, Bd, obs_x, work, est)
         if self.true_state:
             _true_state(d.qpos, d.qvel, d.qacc, qadr, dadr, est)
@@ -230,7 +250,7 @@ class ClosedLoop:
             d.ctrl[:] = 0.0
             return -1
         return _actuate(k, self.control_dt, d.qpos, d.qvel, d.qacc, d.ctrl, d.qfrc_applied, dadr, uadr, des, dist,
-                        gains, phi, work, est, out, row, False, cog)
+                        gains, work, est, out, sig, row, cog)
 
     # -- running ----------------------------------------------------------
     def reset(self, q0: np.ndarray | None = None) -> None:

@@ -14,7 +14,12 @@ lies below it but for the friction's sign steps (about 0.46 N·m pan,
 0.06 N·m tilt above 3 Hz on the default plant). ``tau_peak_hz`` is the
 frequency of the largest spectral line of τ above the cutoff (the chatter's
 frequency). ``J_hat_min``/``J_hat_max`` bound Ĵ over the run (``J_hat`` is the
-final value), ``rms_tau_per_period`` is RMS τ per full period.
+final value), ``rms_tau_per_period`` is RMS τ per full period. Ĵ and F̂s are the
+controller's signals ``J_hat`` and ``Fs_hat`` read by name (None for a controller
+that does not record them).
+
+``signals`` (:func:`signal_metrics`): every signal the controller declares, by its
+name: unit, meaning and per axis the final value, minimum, maximum and RMS.
 """
 
 from __future__ import annotations
@@ -26,7 +31,7 @@ import numpy as np
 from ..plant.model import JOINTS
 from .record import Record
 
-__all__ = ["compute_metrics", "window_metrics", "CHATTER_CUTOFF_HZ", "torque_spectrum"]
+__all__ = ["compute_metrics", "window_metrics", "signal_metrics", "CHATTER_CUTOFF_HZ", "torque_spectrum"]
 
 # Hz: the torque content above it is chatter (eq 42's fundamental is 1/(2π) ≈ 0.16 Hz; its
 # torque is smooth but for friction's sign steps).
@@ -81,11 +86,11 @@ def compute_metrics(
     }
     sat = np.mean(np.abs(tau) >= torque_limit * (1 - 1e-12), axis=0) if len(t) else np.zeros(len(JOINTS))
     chatter, peak_hz = torque_spectrum(tau, dt)
-    J_run = record["J_hat"]
+    J_run, Fs_run = record.get("J_hat"), record.get("Fs_hat")
     axes: dict[str, object] = {}
     for j, name in enumerate(JOINTS):
-        J_hat = record["J_hat"][-1, j] if len(t) else np.nan
-        Fs_hat = record["Fs_hat"][-1, j] if len(t) else np.nan
+        J_hat = J_run[-1, j] if len(t) else np.nan
+        Fs_hat = Fs_run[-1, j] if len(t) else np.nan
         axes[name] = {
             "worst_e_deg": _f(np.max(np.abs(e[:, j]))) if len(t) else None,
             "rms_e_deg": _f(_rms(e[:, j])),
@@ -112,6 +117,25 @@ def compute_metrics(
         }
     return {"ticks": int(record.size), "t_end": _f(t[-1]) if len(t) else 0.0, "periods": full,
             "chatter_cutoff_hz": CHATTER_CUTOFF_HZ, "axes": axes}
+
+
+def signal_metrics(record: Record) -> dict[str, object]:
+    """metrics.json's ``signals``: per declared signal of the controller, its unit and meaning and per axis
+    ``final``, ``min``, ``max`` and ``rms`` over the run (None where not finite)."""
+    out: dict[str, object] = {}
+    n = len(record.t)
+    for s in record.signals:
+        x = record[s.name]
+        axes = {}
+        for j, name in enumerate(JOINTS):
+            v = x[:, j]
+            fin = v[np.isfinite(v)]
+            axes[name] = {"final": _f(v[-1]) if n else None,
+                          "min": _f(np.min(fin)) if len(fin) else None,
+                          "max": _f(np.max(fin)) if len(fin) else None,
+                          "rms": _f(_rms(fin)) if len(fin) else None}
+        out[s.name] = {"unit": s.unit, "meaning": s.meaning, "axes": axes}
+    return out
 
 
 def window_metrics(record: Record, t_from: float) -> dict[str, object]:

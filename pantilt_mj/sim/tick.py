@@ -20,7 +20,7 @@ from ..control.base import control_step
 from ..control.hybrid import G_TAUMAX
 from ..sensing.encoder import encoder_read
 from ..sensing.observer import chgo_step
-from .record import FIELDS
+from .record import FIELD_INDEX, FIELDS
 
 __all__ = ["DIVERGENCE_Q", "DIVERGENCE_TAU_FACTOR", "STATUS_OK", "STATUS_NONFINITE", "STATUS_Q_BOUND",
            "STATUS_TAU_BOUND", "STATUS_FAULT", "REASONS", "loop_callback_installed", "register_run_callback"]
@@ -32,6 +32,15 @@ DIVERGENCE_Q = 2.0 * math.pi
 DIVERGENCE_TAU_FACTOR = 100.0
 
 STATUS_OK, STATUS_NONFINITE, STATUS_Q_BOUND, STATUS_TAU_BOUND, STATUS_FAULT = 0, 1, 2, 3, 4
+
+# The record row's field indices (compile-time constants of the kernel), from record.FIELDS; every field
+# is written by _actuate (the assert: a field added to FIELDS must be written there too).
+_WRITTEN = ("q", "qd", "qdd", "y", "q_hat", "qd_hat", "qdd_hat", "q_des", "qd_des", "qdd_des", "e", "r_h", "tau",
+            "tau_dist")
+assert sorted(_WRITTEN) == sorted(FIELDS), "sim.tick._actuate writes every record field"
+(_Q, _QD, _QDD, _Y, _Q_HAT, _QD_HAT, _QDD_HAT, _Q_DES, _QD_DES, _QDD_DES, _E, _R_H, _TAU,
+ _TAU_DIST) = (FIELD_INDEX[f] for f in _WRITTEN)
+_NFIELDS = len(FIELDS)
 REASONS = {
     STATUS_FAULT: "controller fault: an exception in the tick kernel (printed on stderr); that tick is void",
     STATUS_NONFINITE: "non-finite state or command",
@@ -59,23 +68,24 @@ def _sense(k: int, qpos: np.ndarray, qadr: np.ndarray, eadr: np.ndarray, noise: 
 @numba.njit(cache=True)
 def _actuate(
     k: int, dt: float, qpos: np.ndarray, qvel: np.ndarray, qacc: np.ndarray, ctrl: np.ndarray, qfrc: np.ndarray,
-    dadr: np.ndarray, uadr: np.ndarray, des: np.ndarray, dist: np.ndarray, gains: np.ndarray, phi: np.ndarray,
-    work: np.ndarray, est: np.ndarray, law_out: np.ndarray, row: np.ndarray, afb: bool, cogging: np.ndarray,
+    dadr: np.ndarray, uadr: np.ndarray, des: np.ndarray, dist: np.ndarray, gains: np.ndarray,
+    work: np.ndarray, est: np.ndarray, law_out: np.ndarray, sig: np.ndarray, row: np.ndarray, cogging: np.ndarray,
 ) -> int:
-    """The tick's second half: the controller's outputs → checks, delay ring, ``ctrl``, disturbance and
-    cogging torques, one record row."""
+    """The tick's second half: the controller's outputs (``law_out`` (4, n): e, r, τ, τ unsaturated) →
+    checks, delay ring, ``ctrl``, disturbance and cogging torques, one record row (the common fields, then
+    the controller's signals ``sig``, shape (S, n))."""
     n = dadr.shape[0]
     q = work[0]
     y = work[1]
     status = 0
     for j in range(n):
         tau = law_out[2, j]
-        if not (math.isfinite(tau) and math.isfinite(law_out[4, j]) and math.isfinite(q[j])):
+        if not (math.isfinite(tau) and math.isfinite(law_out[3, j]) and math.isfinite(q[j])):
             status = 1
             tau = 0.0
         elif abs(q[j]) > DIVERGENCE_Q:
             status = 2
-        elif abs(law_out[4, j]) > DIVERGENCE_TAU_FACTOR * gains[G_TAUMAX, j]:
+        elif abs(law_out[3, j]) > DIVERGENCE_TAU_FACTOR * gains[G_TAUMAX, j]:
             status = 3
         ring = work.shape[0] - 3
         work[3 + k % ring, j] = tau
@@ -87,26 +97,25 @@ def _actuate(
     for j in range(n):
         if cogging[0, j] != 0.0:
             qfrc[int(cogging[3, j])] += cogging[0, j] * math.sin(cogging[1, j] * qpos[int(cogging[2, j])])
-    # one record row, in record.FIELDS order
+    # one record row: column 1 + i·n + j holds joint j of field i (record.FIELD_INDEX), then the signals
     row[0] = k * dt
     for j in range(n):
-        row[1 + 0 * n + j] = q[j]
-        row[1 + 1 * n + j] = qvel[dadr[j]]
-        row[1 + 2 * n + j] = qacc[dadr[j]]
-        row[1 + 3 * n + j] = y[j]
-        row[1 + 4 * n + j] = est[0, j]
-        row[1 + 5 * n + j] = est[1, j]
-        row[1 + 6 * n + j] = est[2, j]
-        row[1 + 7 * n + j] = des[0, j]
-        row[1 + 8 * n + j] = des[1, j]
-        row[1 + 9 * n + j] = des[2, j]
-        row[1 + 10 * n + j] = law_out[0, j]
-        row[1 + 11 * n + j] = law_out[1, j]
-        row[1 + 12 * n + j] = ctrl[uadr[j]]
-        row[1 + 13 * n + j] = law_out[3, j]
-        row[1 + 14 * n + j] = phi[j] if afb else np.nan
-        row[1 + 15 * n + j] = phi[n + j]
-        row[1 + 16 * n + j] = dist[k, j]
+        row[1 + _Q * n + j] = q[j]
+        row[1 + _QD * n + j] = qvel[dadr[j]]
+        row[1 + _QDD * n + j] = qacc[dadr[j]]
+        row[1 + _Y * n + j] = y[j]
+        row[1 + _Q_HAT * n + j] = est[0, j]
+        row[1 + _QD_HAT * n + j] = est[1, j]
+        row[1 + _QDD_HAT * n + j] = est[2, j]
+        row[1 + _Q_DES * n + j] = des[0, j]
+        row[1 + _QD_DES * n + j] = des[1, j]
+        row[1 + _QDD_DES * n + j] = des[2, j]
+        row[1 + _E * n + j] = law_out[0, j]
+        row[1 + _R_H * n + j] = law_out[1, j]
+        row[1 + _TAU * n + j] = ctrl[uadr[j]]
+        row[1 + _TAU_DIST * n + j] = dist[k, j]
+        for i in range(sig.shape[0]):
+            row[1 + (_NFIELDS + i) * n + j] = sig[i, j]
     return status
 
 
@@ -129,14 +138,14 @@ def _tick(
     enc_params: np.ndarray, enc_buf: np.ndarray, enc_head: np.ndarray,
     Ad: np.ndarray, Bd: np.ndarray, obs_x: np.ndarray,
     gains: np.ndarray, scal: np.ndarray, int_e: np.ndarray, mem: np.ndarray, phi: np.ndarray,
-    work: np.ndarray, est: np.ndarray, law_out: np.ndarray, row: np.ndarray, afb: bool,
+    work: np.ndarray, est: np.ndarray, law_out: np.ndarray, sig: np.ndarray, row: np.ndarray,
     eadr: np.ndarray, cogging: np.ndarray, kind: int, true_state: bool,
 ) -> int:
     """One control tick; returns a status code (0 ok).
 
     ``work`` is (4 + d, n): q, y, the encoder's angle, then a ring of the last d + 1 torque commands (d: the
     computation delay in ticks); the command of tick k is applied at tick k + d, zero before (d = 0: at
-    once). ``afb``: Φ̂ has a J column (LawConfig.has_J), so Ĵ is recorded.
+    once). ``sig``: the controller's signals, recorded after the common fields.
 
     ``qadr`` are the link angles (recorded, tracked), ``eadr`` (n,) the angles
     the encoder reads (the same on a rigid plant; the rotor's on a compliant
@@ -152,13 +161,9 @@ def _tick(
     des = desired[k]
     if true_state:
         _true_state(qpos, qvel, qacc, qadr, dadr, est)
-    control_step(kind, k, est, des, gains, scal, int_e, mem, phi, law_out)
-    return _actuate(k, dt, qpos, qvel, qacc, ctrl, qfrc, dadr, uadr, des, dist, gains, phi, work, est, law_out,
-                    row, afb, cogging)
-
-
-assert list(FIELDS)[:17] == ["q", "qd", "qdd", "y", "q_hat", "qd_hat", "qdd_hat", "q_des", "qd_des",
-                             "qdd_des", "e", "r_h", "tau", "theta_hat", "J_hat", "Fs_hat", "tau_dist"]
+    control_step(kind, k, est, des, gains, scal, int_e, mem, phi, law_out, sig)
+    return _actuate(k, dt, qpos, qvel, qacc, ctrl, qfrc, dadr, uadr, des, dist, gains, work, est, law_out, sig,
+                    row, cogging)
 
 
 #: tests, one per engine, of whether an ``mjcb_control`` callback is a run's (see :func:`loop_callback_installed`)
