@@ -30,7 +30,7 @@ interrupted or diverged run still leaves a valid recording of what was logged an
 existing file is never half-overwritten.
 """
 
-from .blueprint import DEG, PANELS, TABS, TIMELINE, Line, Panel, make_blueprint, series_path
+from .blueprint import DEG, PANELS, TABS, TIMELINE, Line, Panel, make_blueprint, panels, series_path, signal_panel
 from .geometry import body_paths, geom_archetypes, model_joints
 from .viewer import (GraphicsUnavailable, HeadlessViewer, check_recording, display_problem, rerun_executable,
                      screenshot, view)
@@ -55,9 +55,11 @@ __all__ = [
     "make_blueprint",
     "min_recording_bytes",
     "model_joints",
+    "panels",
     "rerun_executable",
     "screenshot",
     "series_path",
+    "signal_panel",
     "view",
     "write_recording",
 ]

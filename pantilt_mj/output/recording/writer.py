@@ -22,9 +22,10 @@ import rerun as rr
 
 from ... import __version__
 from ...errors import UserError
-from ...sim.record import Record
+from ...control.signals import Signal
+from ...sim.record import FIELDS, Record
 from ..files import room_problem
-from .blueprint import PANELS, TIMELINE, line_color, make_blueprint, series_path
+from .blueprint import TIMELINE, Panel, line_color, make_blueprint, panels, series_path, signal_panel
 from .geometry import GHOST_INFLATE, GHOST_RGBA, Kinematics, body_paths, entity_part, geom_archetypes, quat_xyzw
 from .viewer import rerun_executable, timelines
 
@@ -200,6 +201,9 @@ class Recorder:
     duration:
         The run's planned length [s]: the plots' time axis spans [0, duration] (None: the
         data's extent as the viewer chooses it).
+    signals:
+        The controllers' signals known up front (their panels are in the first blueprint); a
+        record logged later with others adds their panels and sends the blueprint again.
     """
 
     def __init__(
@@ -218,6 +222,7 @@ class Recorder:
         chunk_seconds: float = DEFAULT_CHUNK_SECONDS,
         target: str | Path | None = None,
         duration: float | None = None,
+        signals: Iterable[Signal] = (),
     ) -> None:
         roots = list(roots)
         if not roots or len(set(roots)) != len(roots):
@@ -233,6 +238,9 @@ class Recorder:
         self.series_rate = None if series_rate is None else float(series_rate)
         self.chunk_seconds = float(chunk_seconds)
         self.true_params = {k: np.asarray(v, dtype=float) for k, v in (true_params or {}).items()}
+        self._duration = duration
+        # every root's controller signals, in order of first sight (a record's new ones re-send the blueprint)
+        self._signals: dict[str, Signal] = {s.name: s for s in signals}
         self._kin = Kinematics(model)
         self._joints = self._kin.joint_names
         self._paths = body_paths(model)
@@ -260,7 +268,8 @@ class Recorder:
             if connect and connect not in urls:
                 urls.append(connect)
             sinks += [rr.GrpcSink(u) for u in urls]
-            self._rec.set_sinks(*sinks, default_blueprint=make_blueprint(roots, self._joints, model, duration))
+            self._rec.set_sinks(*sinks, default_blueprint=make_blueprint(roots, self._joints, model, duration,
+                                                                              self._signals.values()))
             self._send_meta(dict(meta or {}))
             for r in roots:
                 self._send_static(r)
@@ -306,6 +315,7 @@ class Recorder:
             return
         if record.n != len(self._joints):
             raise ValueError(f"record has {record.n} joints, the model {len(self._joints)} ({', '.join(self._joints)})")
+        self._learn_signals(record.signals)
         if st.pending is not None:
             rec0, s0, e0 = st.pending
             if rec0 is record and e0 == start:
@@ -466,34 +476,51 @@ class Recorder:
                 continue
             for a in archetypes:
                 rec.log(f"{world}/ghost/{paths[body]}/{name}", a, static=True)
+        for panel in panels(self._signals.values()):
+            self._style(root, panel)
+
+    def _learn_signals(self, signals: Iterable[Signal]) -> None:
+        """Signals not seen before: their panels styled on every root, the blueprint sent again with them."""
+        new = [s for s in signals if s.name not in self._signals]
+        if not new:
+            return
+        self._signals.update((s.name, s) for s in new)
+        for root in self.roots:
+            for s in new:
+                self._style(root, signal_panel(s))
+        self._rec.send_blueprint(make_blueprint(self.roots, self._joints, self.model, self._duration,
+                                                self._signals.values()))
+
+    def _style(self, root: str, panel: Panel) -> None:
+        """The static series styling of one panel of one root (names, colours, widths; event markers)."""
+        rec, st = self._rec, self._state[root]
         multi = len(self.roots) > 1
-        for panel in PANELS:
+        for joint in self._joints:
+            for li, line in enumerate(panel.lines):
+                # short legends (the view's title names the quantity and the joint): a compare's
+                # legend is the variants, one line each
+                label = (root if len(panel.lines) == 1 else f"{root}: {line.label}") if multi else line.label
+                rec.log(
+                    series_path(root, panel.key, joint, line.leaf),
+                    rr.SeriesLines(
+                        names=[label],
+                        colors=[line_color(st.index, li)],
+                        widths=[1.0 if line.reference else 1.5],
+                    ),
+                    static=True,
+                )
+        if panel.key == "error_deg":
             for joint in self._joints:
-                for li, line in enumerate(panel.lines):
-                    # short legends (the view's title names the quantity and the joint): a compare's
-                    # legend is the variants, one line each
-                    label = (root if len(panel.lines) == 1 else f"{root}: {line.label}") if multi else line.label
-                    rec.log(
-                        series_path(root, panel.key, joint, line.leaf),
-                        rr.SeriesLines(
-                            names=[label],
-                            colors=[line_color(st.index, li)],
-                            widths=[1.0 if line.reference else 1.5],
-                        ),
-                        static=True,
-                    )
-            if panel.key == "error_deg":
-                for joint in self._joints:
-                    rec.log(
-                        series_path(root, panel.key, joint, "events"),
-                        rr.SeriesPoints(
-                            names=[f"{root}: events" if multi else "events"],
-                            colors=[[220, 40, 40, 255]],
-                            markers=["up"],
-                            marker_sizes=[6.0],
-                        ),
-                        static=True,
-                    )
+                rec.log(
+                    series_path(root, panel.key, joint, "events"),
+                    rr.SeriesPoints(
+                        names=[f"{root}: events" if multi else "events"],
+                        colors=[[220, 40, 40, 255]],
+                        markers=["up"],
+                        marker_sizes=[6.0],
+                    ),
+                    static=True,
+                )
 
     def _flush(self, root: str) -> None:
         st = self._state[root]
@@ -503,9 +530,7 @@ class Recorder:
         st.pending = None
         self._last_flush_wall = time.monotonic()
         t = record.t[start:stop]
-        fields = {name: record[name][start:stop] for name in
-                  ("q", "qd", "qdd", "y", "qd_hat", "qdd_hat", "q_des", "r_h", "tau", "theta_hat", "J_hat",
-                   "Fs_hat", "tau_dist")}
+        fields = {name: record[name][start:stop] for name in (*FIELDS, *(s.name for s in record.signals))}
         fields["t"] = t
         series_mask, st.series_bucket = _decimate(t, self.series_rate, st.series_bucket)
         display_mask, st.display_bucket = _decimate(t, self.display_rate, st.display_bucket)
@@ -517,7 +542,7 @@ class Recorder:
         ref_idx = _time_column(ref_t)
         dec_fields = {k: v[series_mask] for k, v in fields.items()}
         ref_fields = {k: v[[0, -1]] for k, v in fields.items()}
-        for panel in PANELS:
+        for panel in panels(self._signals.values()):
             for line in panel.lines:
                 if line.reference:
                     vals, idx = line.values(ref_fields, self.true_params), ref_idx
@@ -575,6 +600,7 @@ def write_recording(
         path,
         model,
         roots=list(records),
+        signals=[s for r in records.values() for s in r.signals],
         meta=meta,
         true_params=true_params,
         display_rate=display_rate,
