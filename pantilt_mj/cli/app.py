@@ -12,6 +12,7 @@ their targets and renamed into place together once the command is done.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import os
 import signal
@@ -81,7 +82,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
     try:
         args = build_parser().parse_args(argv)
-        return args.func(args)
+        with contextlib.ExitStack() as stack:  # the locks a command takes (common.lock), released when it ends
+            args.hold = stack.enter_context
+            return args.func(args)
     except UserError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_USAGE

@@ -13,7 +13,7 @@ from ..output.files import Outputs
 from ..output.report import (WIDTH, format_attribution, format_estimates, format_learning_curves, format_robustness,
                              format_tables, robustness_entry, robustness_files)
 from .common import (EXIT_CHECK, EXIT_DIVERGED, EXIT_INTERRUPTED, SCENARIO_HELP, add_command, chain,
-                     declare_recording, engine_override, load, log_run, log_to, out_top, preflight, progress_flag,
+                     declare_recording, engine_override, load, lock, log_run, log_to, out_top, preflight, progress_flag,
                      recorder, run_flags, status_line, wrote)
 
 
@@ -108,18 +108,20 @@ def run(args: argparse.Namespace) -> int:
     names = [sc.name for sc in scenarios]
     if len(set(names)) != len(names):
         raise UserError(f"scenario names must be unique in one compare, got {names}")
-    for sc in scenarios:
-        preflight(sc, list(sc.variants), args)
     multi = len(scenarios) > 1
     top = out_top(args)
     outs = {sc.name: top / sc.name for sc in scenarios}
-    outputs = Outputs(force=args.force)
+    for folder in [*outs.values(), *([top] if multi else [])]:
+        lock(args, folder, "run folder")
+    outputs = Outputs(force=args.force, root=top)
     for sc in scenarios:
         out = outs[sc.name]
         outputs.add(out / "compare.json", *(out / v / "metrics.json" for v in sc.variants))
         declare_recording(outputs, out / "compare.rrd", args.no_record)
     if multi:
         outputs.add(*_robustness_targets(top))
+    for sc in scenarios:  # builds the controllers: a user's module is imported only once the outputs are free
+        preflight(sc, list(sc.variants), args)
     length = {sc.name: args.duration or sc.simulation.duration for sc in scenarios}
     progress = _Progress(sum(length[sc.name] * len(sc.variants) for sc in scenarios),
                          enabled=not args.no_progress and sys.stderr.isatty())

@@ -13,6 +13,15 @@ The point's scenario is the base file's TOML table with the point's overrides,
 validated by the same :class:`~pantilt_mj.scenario.schema.Scenario` model and run by
 the same :func:`pantilt_mj.runner.run_variant` as ``pantilt-mj run``, so a
 point's metrics equal that command's to the bit.
+
+Failures are rows, bugs are not: a run's own failure (it diverged, a user's
+controller failed, a value the model refuses: a :class:`UserError`) is a row
+with its status and reason, and so is a task that kills its workers (Dask's
+``KilledWorker``); any other exception is a bug in this code and ends the
+sweep with its traceback, after the rows already received are stored.
+Dask's own log lines while the cluster shuts down (a worker's
+``CommClosedError`` as the scheduler goes away) are silenced, but only
+once every result is in or the sweep is being stopped.
 """
 
 from __future__ import annotations
@@ -86,7 +95,8 @@ def _record(vr, path: Path, point: dict) -> None:  # noqa: ANN001 - runner.Varia
 
 
 def run_task(task: dict) -> dict:
-    """Run one (point, variant, seed) in this process; always a row (status "failed" on an exception).
+    """Run one (point, variant, seed) in this process: its row (status "failed" when the run is refused,
+    a UserError); any other exception propagates (a bug).
 
     ``task``: point, seed, variant, values (axis columns), plant (drawn values), scenario (the TOML
     table), base_path, base_text, record (a .rrd path or None).
@@ -104,7 +114,7 @@ def run_task(task: dict) -> dict:
         row.update(metric_row(vr.metrics))
         if task["record"]:
             _record(vr, Path(task["record"]), {"point": task["point"], **task["values"], **task["plant"]})
-    except Exception as exc:  # noqa: BLE001 - a failed point is a row, the sweep goes on
+    except UserError as exc:  # the run refused (a value, a user's controller): a failed row, the sweep goes on
         row.update(status="failed", reason=_one_line(exc))
     row["point_wall_s"] = time.perf_counter() - t0
     return row
@@ -130,10 +140,15 @@ def _main_thread() -> bool:
 class _Cluster:
     """A Dask client: on a new LocalCluster (``workers`` processes), or on the scheduler at ``address``."""
 
-    def __init__(self, workers: int | None, address: str | None) -> None:
+    def __init__(self, workers: int | None, address: str | None, dashboard: bool = False) -> None:
         from distributed import Client, LocalCluster
 
         self.cluster = None
+        if dashboard:
+            try:
+                import bokeh  # noqa: F401 - distributed serves its dashboard only with bokeh installed
+            except ImportError:
+                raise UserError("--dashboard: Dask's dashboard needs bokeh (pip install bokeh)") from None
         if address:
             try:
                 self.client = Client(address, timeout="10s")
@@ -149,22 +164,45 @@ class _Cluster:
                 with warnings.catch_warnings():  # the scheduler's HTTP endpoint on another loopback port:
                     warnings.filterwarnings("ignore", message="Port .* is already in use")  # harmless
                     self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                                host="127.0.0.1", dashboard_address=None,
+                                                host="127.0.0.1",
+                                                dashboard_address="127.0.0.1:0" if dashboard else None,
                                                 silence_logs=logging.ERROR)
             finally:
                 if old is not None:
                     signal.signal(signal.SIGINT, old)
             self.client = Client(self.cluster)
+            if dashboard:
+                print(f"dashboard: {self.client.dashboard_link}", file=sys.stderr)
 
     def threads(self) -> int:
         return max(1, sum(self.client.nthreads().values()))
 
     def close(self) -> None:
+        """Close the client and our LocalCluster, their shutdown log lines silenced (the workers', and the
+        nannies' and scheduler's in this process); a running cluster at ``--scheduler`` is left alone."""
+        if self.cluster is None:
+            self.client.close(timeout=10)
+            return
+        loggers = [logging.getLogger(n) for n in ("distributed", "tornado")]
+        levels = [lg.level for lg in loggers]
+        try:
+            self.client.run(_quiet_shutdown)
+        except Exception:  # noqa: BLE001 - a worker already gone: nothing to silence there
+            pass
+        for lg in loggers:
+            lg.setLevel(logging.CRITICAL)
         try:
             self.client.close(timeout=10)
+            self.cluster.close(timeout=10)
         finally:
-            if self.cluster is not None:
-                self.cluster.close(timeout=10)
+            for lg, lv in zip(loggers, levels):
+                lg.setLevel(lv)
+
+
+def _quiet_shutdown() -> None:
+    """Run on each worker before the cluster closes: its Dask log lines from then on are dropped."""
+    for name in ("distributed", "tornado"):
+        logging.getLogger(name).setLevel(logging.CRITICAL)
 
 
 def _progress(total: int, initial: int, enabled: bool):  # noqa: ANN202 - tqdm or None
@@ -176,14 +214,13 @@ def _progress(total: int, initial: int, enabled: bool):  # noqa: ANN202 - tqdm o
 
 
 def _row_of(fut, task: dict) -> dict:  # noqa: ANN001 - distributed.Future
-    """The future's row; an exception on the cluster's side (a worker lost too often) is a failed row."""
+    """The future's row; a task that killed its workers (KilledWorker) is a failed row; the task's own
+    exception (a bug in the row code) propagates with its traceback."""
+    from distributed import KilledWorker
+
     try:
         return fut.result()
-    except KeyboardInterrupt:
-        raise
-    except Exception as exc:  # noqa: BLE001 - e.g. distributed.KilledWorker
-        if "KeyboardInterrupt" in type(exc).__name__ or "RunInterrupted" in type(exc).__name__:
-            raise KeyboardInterrupt from None
+    except KilledWorker as exc:
         return {"point": task["point"], "seed": task["seed"], "variant": task["variant"], **task["values"],
                 **task["plant"], "status": "failed", "reason": _one_line(exc)}
 
@@ -199,9 +236,10 @@ class Executed:
 
 
 def execute(sweep: Sweep, store: Store, workers: int | None = None, scheduler: str | None = None,
-            progress: bool = True) -> Executed:
+            progress: bool = True, dashboard: bool = False) -> Executed:
     """Run every task missing from ``store``. KeyboardInterrupt propagates after the rows already
-    received are flushed to the store."""
+    received are flushed to the store. ``dashboard``: the LocalCluster's dashboard on a loopback port
+    (off by default)."""
     from distributed import as_completed
 
     t0 = time.perf_counter()
@@ -212,7 +250,7 @@ def execute(sweep: Sweep, store: Store, workers: int | None = None, scheduler: s
     if first is None:
         return stats
     bar = _progress(total, len(store.done), progress and sys.stderr.isatty())
-    cl = _Cluster(workers, scheduler)
+    cl = _Cluster(workers, scheduler, dashboard)
     stats.cluster_s = time.perf_counter() - t0
     try:
         stats.threads = cl.threads()
