@@ -20,22 +20,26 @@ from .sensing.accel import AccelSensor, AccelSensorConfig
 from .sensing.encoder import Encoder, EncoderConfig
 from .errors import UserError
 from .sim.events import compile_events, event_records, is_disturbance, needs_noise, without_disturbances
-from .control.base import KIND_USER, KINDS, BaselineLaw, ControllerContext, UserLaw, baseline_gains, load_user_controller
+from .control.base import (KIND_USER, KINDS, BaselineLaw, ControllerContext, UserLaw, baseline_gains,
+                           load_user_controller, user_controller_unimported)
 from .plant.dynamics import inertia
-from .control.hybrid import G_ALPHA, G_TAUMAX, HybridLaw, LawConfig, gain_check
+from .control.hybrid import G_ALPHA, HybridLaw, LawConfig, gain_check
 from .sim.loop import ClosedLoop, RunResult
-from .sim.metrics import compute_metrics, disturbance_metrics, window_metrics
+from .sim.metrics import compute_metrics, disturbance_metrics, signal_metrics, window_metrics
 from .sensing.observer import CascadedHGO, ObserverConfig
-from .plant.model import cogging_params, load_model, read_params, torque_limits
+from .plant.model import Plant, cogging_params, load_model, torque_limits
 from .sim.record import Record
 from .scenario.schema import Scenario, wrap
 from .trajectory import PaperTrajectory
 
 __all__ = ["VariantRun", "RunInterrupted", "build_loop", "run_variant", "finish_variant", "compare_summary",
-           "undisturbed",
-           "attribution", "evaluate_checks", "PAPER_TABLES", "ATTRIBUTION_CRITERIA"]
+           "undisturbed", "attribution", "evaluate_checks", "PAPER_TABLES", "REPORT_CRITERIA", "ATTRIBUTION_CRITERIA"]
 
-# Tables 1-2 of the paper: (with AFB, without AFB) per axis and criterion.
+#: the criteria of every compare.json ratio, per axis (the rows of the paper's Tables 1-2)
+REPORT_CRITERIA = ("worst_e_deg", "rms_e_deg", "rms_tau")
+
+# Tables 1-2 of the paper: (with AFB, without AFB) per axis and criterion; in compare.json's "paper" only where
+# the scenario is the paper's experiment ([compare] paper_tables = true).
 PAPER_TABLES: dict[str, dict[str, tuple[float, float]]] = {
     "pan": {"worst_e_deg": (1.01, 1.94), "rms_e_deg": (0.22, 0.42), "rms_tau": (7.49, 7.47)},
     "tilt": {"worst_e_deg": (0.63, 1.24), "rms_e_deg": (0.10, 0.23), "rms_tau": (2.00, 1.80)},
@@ -63,11 +67,13 @@ def _trajectory(sc: Scenario) -> PaperTrajectory:
 
 
 def build_loop(sc: Scenario, variant: str, seed: int | None = None, duration: float | None = None,
-               on_chunk: Callable[[Record, int, int], None] | None = None) -> ClosedLoop:
-    """The closed loop a scenario describes for one variant (nothing is run)."""
+               on_chunk: Callable[[Record, int, int], None] | None = None, user_code: bool = True) -> ClosedLoop:
+    """The closed loop a scenario describes for one variant (nothing is run). ``user_code=False``: a user's
+    controller module is located but not imported, a zero-torque stand-in takes its place (``validate``)."""
     try:
         model = load_model(sc.model_path(), sc.plant.overrides())
-        true = read_params(model)
+        plant = Plant(model)
+        true = plant.true
         traj = _trajectory(sc)
         dt = 1.0 / sc.simulation.control_rate
         T_run = sc.simulation.duration if duration is None else duration
@@ -81,15 +87,15 @@ def build_loop(sc: Scenario, variant: str, seed: int | None = None, duration: fl
         enc_kw = {k: x for k, x in sc.encoder.model_dump(exclude={"side"}).items() if x is not None}
         obs_kw = {k: x for k, x in sc.observer.model_dump().items() if x is not None}
         obs_cfg = ObserverConfig(**obs_kw)
-        law = _controller(sc, cc, bool(v.afb), model, true, traj, dt, obs_cfg)
+        law = _controller(sc, cc, bool(v.afb), model, true, traj, dt, obs_cfg, user_code)
         seed = sc.simulation.seed if seed is None else seed
         enc = Encoder(EncoderConfig(**enc_kw), n=2, seed=seed)
         acc = AccelSensor(AccelSensorConfig(**sc.sensing.config_kwargs()), n=2, dt=dt, seed=seed)
         obs = CascadedHGO(obs_cfg, n=2, dt=dt)
-        actions, dist = compile_events(sc.events, model, law, enc, ticks, dt, seed, traj.period)
+        actions, dist = compile_events(sc.events, plant, enc, ticks, dt, seed, traj.period)
         loop = ClosedLoop(model=model, encoder=enc, observer=obs, law=law, desired=desired,
                           control_dt=dt, on_chunk=on_chunk, disturbance=dist, actions=actions,
-                          noise_always=needs_noise(sc.events), true_params=true,
+                          noise_always=needs_noise(sc.events), plant=plant,
                           reference_period=traj.period, encoder_side=sc.encoder.side,
                           cogging=cogging_params(sc.plant.overrides()),
                           engine="python" if getattr(law, "kind", 0) == KIND_USER else sc.simulation.engine,
@@ -109,7 +115,7 @@ def _per_joint(v: object) -> np.ndarray | None:
 
 
 def _controller(sc: Scenario, cc: object, afb: bool, model: object, true: object, traj: PaperTrajectory,
-                dt: float, obs_cfg: ObserverConfig) -> "HybridLaw | BaselineLaw | UserLaw":
+                dt: float, obs_cfg: ObserverConfig, user_code: bool = True) -> "HybridLaw | BaselineLaw | UserLaw":
     """The controller ``controller.kind`` names, with its gains (docs/controllers.md, the gain rule)."""
     kind = cc.kind
     tau_max = torque_limits(model)
@@ -125,7 +131,8 @@ def _controller(sc: Scenario, cc: object, afb: bool, model: object, true: object
     if kind not in KINDS:
         ctx = ControllerContext(n=2, dt=dt, tau_max=tau_max, nominal=nominal, period=period,
                                 params=dict(cc.params or {}))
-        return load_user_controller(kind, ctx, sc.path.parent.resolve() if sc.path else None)
+        load = load_user_controller if user_code else user_controller_unimported
+        return load(kind, ctx, sc.path.parent.resolve() if sc.path else None)
     hyb = LawConfig(**cc.law_kwargs())
     rule = baseline_gains(np.asarray(hyb.Gamma1), np.asarray(hyb.Gamma2), np.asarray(hyb.Lambda), hyb.kappa,
                           hyb.delta0)
@@ -217,7 +224,7 @@ def finish_variant(sc: Scenario, variant: str, seed: int, loop: ClosedLoop, resu
     """Metrics of a (possibly partial) run."""
     true = loop.true_params
     m = compute_metrics(result.record, loop.reference_period, np.asarray(true.J), np.asarray(true.Fs),
-                        loop.law.gains[G_TAUMAX])
+                        loop.law.torque_limit)
     v = sc.variants[variant]
     kind = sc.controller_for(variant).kind
     hybrid = isinstance(loop.law, HybridLaw)
@@ -230,8 +237,9 @@ def finish_variant(sc: Scenario, variant: str, seed: int, loop: ClosedLoop, resu
         "afb": v.afb if hybrid else reads_acc,
         "controller": kind,
         "reads_acceleration": reads_acc,
-        # what the record's theta_hat column holds for this controller (control.KINDS)
+        # deprecated (one release; read "signals"): the meaning of the controller's first signal
         "theta_hat_signal": KINDS[kind].signal if kind in KINDS else "unused (NaN)",
+        "signals": signal_metrics(result.record),
         "seed": seed,
         "status": result.status,
         "reason": result.reason,
@@ -255,36 +263,42 @@ def _ratio(a: float | None, b: float | None) -> float | None:
 
 
 def compare_summary(sc: Scenario, runs: dict[str, VariantRun], base: str | None = None) -> dict:
-    """compare.json: every variant's metrics, each variant's ratios to ``base``, and the paper's figures.
+    """compare.json: every variant's metrics, each variant's ratios to ``base`` and, for the paper's own
+    experiment (``[compare] paper_tables``), the paper's published figures.
 
     ``base``: default the scenario's ``compare.baseline``. ``ratios[variant][axis][criterion]`` = variant / base
-    (below 1: the variant does better).
+    (below 1: the variant does better), for every axis of the runs (``axes``) and each of ``criteria``
+    (REPORT_CRITERIA).
     """
     base = sc.compare.baseline if base is None else base
+    axes = list(next(iter(runs.values())).metrics["axes"]) if runs else []
     out: dict[str, object] = {
         "scenario": sc.name,
         "baseline": base,
+        "axes": axes,
+        "criteria": list(REPORT_CRITERIA),
         "variants": {k: {kk: vv for kk, vv in r.metrics.items() if kk != "timing"} for k, r in runs.items()},
-        "paper": {ax: {c: {"afb": a, "no_afb": b, "ratio": a / b} for c, (a, b) in crit.items()}
-                  for ax, crit in PAPER_TABLES.items()},
-        "ratios": {},
     }
+    if sc.compare.paper_tables:
+        out["paper"] = {ax: {c: {"afb": a, "no_afb": b, "ratio": a / b} for c, (a, b) in crit.items()}
+                        for ax, crit in PAPER_TABLES.items()}
+    out["ratios"] = {}
     if base in runs:
         for name, r in runs.items():
             if name == base:
                 continue
             per_axis = {}
-            for ax in PAPER_TABLES:
+            for ax in axes:
                 ra, rb = r.metrics["axes"][ax], runs[base].metrics["axes"][ax]
-                per_axis[ax] = {c: _ratio(ra[c], rb[c]) for c in PAPER_TABLES[ax]}
+                per_axis[ax] = {c: _ratio(ra[c], rb[c]) for c in REPORT_CRITERIA}
                 per_axis[ax]["last_period_rms_e_deg"] = _ratio(ra["last_period"]["rms_e_deg"],
                                                                rb["last_period"]["rms_e_deg"])
                 wa = r.metrics["from_first_event"]["axes"][ax]
                 wb = runs[base].metrics["from_first_event"]["axes"][ax]
-                per_axis[ax]["from_first_event"] = {c: _ratio(wa[c], wb[c]) for c in PAPER_TABLES[ax]}
+                per_axis[ax]["from_first_event"] = {c: _ratio(wa[c], wb[c]) for c in REPORT_CRITERIA}
                 if "disturbance" in ra and "disturbance" in rb:
                     per_axis[ax]["disturbance"] = {c: _ratio(ra["disturbance"][c], rb["disturbance"][c])
-                                                   for c in PAPER_TABLES[ax]}
+                                                   for c in REPORT_CRITERIA}
             out["ratios"][name] = per_axis
     if sc.attribution is not None:
         out["attribution"] = attribution(sc, out)
@@ -311,7 +325,7 @@ def attribution(sc: Scenario, summary: dict) -> dict:
         if v is None or base is None or v["status"] != "completed" or base["status"] != "completed":
             return None
         return {ax: {c: _ratio(v["axes"][ax][c], base["axes"][ax][c]) for c in ATTRIBUTION_CRITERIA}
-                for ax in PAPER_TABLES}
+                for ax in summary["axes"]}
 
     def diff(a: dict | None, b: dict | None, ax: str) -> dict[str, float | None]:
         return {c: (None if a is None or b is None or a[ax][c] is None or b[ax][c] is None else a[ax][c] - b[ax][c])
@@ -324,7 +338,7 @@ def attribution(sc: Scenario, summary: dict) -> dict:
         r = {"added": ratios(st.added), "added_to": ratios(to), "removed": ratios(st.removed), "full": full}
         axes = {ax: {**{k: (None if v is None else v[ax]) for k, v in r.items()},
                      "delta_added": diff(r["added"], r["added_to"], ax),
-                     "delta_removed": diff(r["full"], r["removed"], ax)} for ax in PAPER_TABLES}
+                     "delta_removed": diff(r["full"], r["removed"], ax)} for ax in summary["axes"]}
         steps.append({"piece": st.piece, "added": st.added, "added_to": to, "removed": st.removed, "axes": axes})
     return {"base": at.base, "full": at.full, "criteria": list(ATTRIBUTION_CRITERIA), "steps": steps}
 

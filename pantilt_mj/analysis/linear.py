@@ -275,8 +275,9 @@ def period_growth(ax: AxisLoop, J_hat: float, iterations: int = 8, candidates: i
     line m/(N Δt). Each is found by the fixed point z ← exp((ln g(z) + 2πi m)/N) (g varies slowly over
     1/(N Δt), so it contracts), from the ``candidates`` lines of largest |g|; the mode's growth per period
     is |z|^N = |g(z)|. Returns its
-    ``per_period`` growth and ``freq_hz`` for the largest; None without a memory. A loop unstable
-    without the memory grows by ρ^N per period (``per_period``, freq_hz of that pole).
+    ``per_period`` growth, its ``log10_per_period`` and ``freq_hz`` for the largest; None without a memory.
+    A loop unstable without the memory grows by ρ^N per period (``per_period``, None when it overflows a
+    float; freq_hz of that pole).
     """
     N = int(ax.memory_delay)
     if N <= 0:
@@ -284,7 +285,9 @@ def period_growth(ax: AxisLoop, J_hat: float, iterations: int = 8, candidates: i
     p = poles(ax, J_hat)
     if np.abs(p).max() >= 1.0:
         i = int(np.argmax(np.abs(p)))
-        return {"per_period": float(np.abs(p[i]) ** N), "freq_hz": float(abs(np.angle(p[i])) / (2 * np.pi * ax.dt))}
+        log10 = N * math.log10(float(np.abs(p[i])))  # ρ^N overflows a float for a clearly unstable loop
+        return {"per_period": 10.0 ** log10 if log10 < 300 else None, "log10_per_period": log10,
+                "freq_hz": float(abs(np.angle(p[i])) / (2 * np.pi * ax.dt))}
     ss = closed_loop(ax, J_hat, "u")
     taps = np.asarray(ax.memory_taps, dtype=float)[::-1]
 
@@ -300,7 +303,8 @@ def period_growth(ax: AxisLoop, J_hat: float, iterations: int = 8, candidates: i
     for _ in range(iterations):
         z = np.exp((np.log(g(z)) + 2j * np.pi * m) / N)
     i = int(np.argmax(np.abs(z)))
-    return {"per_period": float(np.abs(z[i]) ** N), "freq_hz": float(abs(np.angle(z[i])) / (2 * np.pi * ax.dt))}
+    return {"per_period": float(np.abs(z[i]) ** N), "log10_per_period": N * math.log10(float(np.abs(z[i]))),
+            "freq_hz": float(abs(np.angle(z[i])) / (2 * np.pi * ax.dt))}
 
 
 def critical_J_memory(ax: AxisLoop, upto: float = 2.0, samples: int = 41) -> float | None:
@@ -311,7 +315,7 @@ def critical_J_memory(ax: AxisLoop, upto: float = 2.0, samples: int = 41) -> flo
     """
     if not ax.acc_feedback or ax.memory_delay <= 0:
         return None
-    grow = lambda J: period_growth(ax, J)["per_period"] - 1.0  # noqa: E731
+    grow = lambda J: period_growth(ax, J)["log10_per_period"]  # noqa: E731 - ≥ 0: grows
     grid = np.linspace(0.0, upto * ax.M, samples)
     if grow(grid[0]) >= 0.0:
         return 0.0
@@ -604,8 +608,8 @@ def format_report(rep: dict[str, object]) -> str:
             f"    q^dd from the {a['acc_source']}; critical J^ / (J + D_jj) with q^dd from the observer {src['observer']}, "
             f"from the sensor {src['sensor']}",
             "    no learning memory" if pg is None else
-            f"    memory closed: least-damped mode x{pg['per_period']:.3f} per period at {pg['freq_hz']:.3g} Hz "
-            f"({'grows' if pg['per_period'] >= 1 else 'decays'}); it grows from J^ = "
+            f"    memory closed: least-damped mode x{10 ** min(pg['log10_per_period'], 300):.4g} per period at "
+            f"{pg['freq_hz']:.3g} Hz ({'grows' if pg['log10_per_period'] >= 0 else 'decays'}); it grows from J^ = "
             + ("n/a (J^ not in the loop or never)" if jm is None else f"{jm:.3f} (J + D_jj)"),
         ]
     return "\n".join(lines)
