@@ -20,7 +20,7 @@ from .sensing.encoder import Encoder, EncoderConfig
 from .errors import UserError
 from .sim.events import compile_events, event_records, needs_noise
 from .control.base import KIND_USER, KINDS, BaselineLaw, ControllerContext, UserLaw, baseline_gains, load_user_controller
-from .plant.dynamics import inertia
+from .plant.dynamics import PlantParams, inertia
 from .control.hybrid import G_ALPHA, G_TAUMAX, HybridLaw, LawConfig, gain_check
 from .sim.loop import ClosedLoop, RunResult
 from .sim.metrics import compute_metrics, window_metrics
@@ -30,7 +30,7 @@ from .sim.record import Record
 from .scenario.schema import Scenario, wrap
 from .trajectory import PaperTrajectory
 
-__all__ = ["VariantRun", "RunInterrupted", "build_loop", "run_variant", "finish_variant", "compare_summary",
+__all__ = ["VariantRun", "RunInterrupted", "build_loop", "nominal_params", "run_variant", "finish_variant", "compare_summary",
            "attribution", "evaluate_checks", "PAPER_TABLES", "ATTRIBUTION_CRITERIA"]
 
 # Tables 1-2 of the paper: (with AFB, without AFB) per axis and criterion.
@@ -66,6 +66,7 @@ def build_loop(sc: Scenario, variant: str, seed: int | None = None, duration: fl
     try:
         model = load_model(sc.model_path(), sc.plant.overrides())
         true = read_params(model)
+        believed = nominal_params(sc)
         traj = _trajectory(sc)
         dt = 1.0 / sc.simulation.control_rate
         T_run = sc.simulation.duration if duration is None else duration
@@ -79,7 +80,7 @@ def build_loop(sc: Scenario, variant: str, seed: int | None = None, duration: fl
         enc_kw = {k: x for k, x in sc.encoder.model_dump(exclude={"side"}).items() if x is not None}
         obs_kw = {k: x for k, x in sc.observer.model_dump().items() if x is not None}
         obs_cfg = ObserverConfig(**obs_kw)
-        law = _controller(sc, cc, bool(v.afb), model, true, traj, dt, obs_cfg)
+        law = _controller(sc, cc, bool(v.afb), model, believed, traj, dt, obs_cfg)
         seed = sc.simulation.seed if seed is None else seed
         enc = Encoder(EncoderConfig(**enc_kw), n=2, seed=seed)
         obs = CascadedHGO(obs_cfg, n=2, dt=dt)
@@ -105,27 +106,43 @@ def _per_joint(v: object) -> np.ndarray | None:
     return np.asarray(v, dtype=float)
 
 
-def _controller(sc: Scenario, cc: object, afb: bool, model: object, true: object, traj: PaperTrajectory,
+def nominal_params(sc: Scenario) -> PlantParams:
+    """The controller's model before ``model_scale``: the nominal model file with ``[nominal]``'s overrides.
+
+    Never the plant: ``[plant]`` overrides, events and a sweep's perturbation do not reach it.
+    """
+    try:
+        return read_params(load_model(sc.nominal_model_path(), sc.nominal.overrides()))
+    except UserError as exc:  # the model's messages name plant.KEY; here the key is the nominal's
+        msg = str(exc)
+        raise UserError(msg.replace("plant.", "nominal.", 1) if msg.startswith("plant.") else msg) from None
+
+
+def _controller(sc: Scenario, cc: object, afb: bool, model: object, believed: PlantParams, traj: PaperTrajectory,
                 dt: float, obs_cfg: ObserverConfig) -> "HybridLaw | BaselineLaw | UserLaw":
-    """The controller ``controller.kind`` names, with its gains (docs/controllers.md, the gain rule)."""
+    """The controller ``controller.kind`` names, with its gains (docs/controllers.md, the gain rule).
+
+    ``believed``: the nominal model (:func:`nominal_params`); ``model``: the plant's MJCF, read here only for
+    the actuator's torque limits (the loop's saturation, which faults change at run time).
+    """
     kind = cc.kind
     tau_max = torque_limits(model)
     period = traj.period if cc.period == "trajectory" else float(cc.period)
     f = cc.model_scale
-    nominal = true.with_(m1=true.m1 * f, m2=true.m2 * f, J=np.multiply(true.J, f), Fs=np.multiply(true.Fs, f),
-                         Fv=np.multiply(true.Fv, f))
+    nominal = believed.with_(m1=believed.m1 * f, m2=believed.m2 * f, J=np.multiply(believed.J, f),
+                             Fs=np.multiply(believed.Fs, f), Fv=np.multiply(believed.Fv, f))
     if kind in ("hybrid", "repetitive"):
         kw = cc.law_kwargs()
         if kind == "repetitive":  # Dixon et al. 2002: the learning term only, no adaptation, no ë
             afb, kw = False, {**kw, "Upsilon": (0.0,) * 4, "phi0": (0.0,) * 4, "no_afb_feedforward": False}
-        return _hybrid(LawConfig(**kw, afb=afb), cc, true, traj, dt, period, tau_max)
+        return _hybrid(LawConfig(**kw, afb=afb), cc, nominal, traj, dt, period, tau_max)
     if kind not in KINDS:
         ctx = ControllerContext(n=2, dt=dt, tau_max=tau_max, nominal=nominal, period=period,
                                 params=dict(cc.params or {}))
         return load_user_controller(kind, ctx, sc.path.parent.resolve() if sc.path else None)
     hyb = LawConfig(**cc.law_kwargs())
-    rule = baseline_gains(np.asarray(hyb.Gamma1), np.asarray(hyb.Gamma2), np.asarray(hyb.Lambda), hyb.kappa,
-                          hyb.delta0)
+    rule = baseline_gains(np.asarray(hyb.Gamma1), np.asarray(hyb.Gamma2), np.asarray(hyb.Lambda),
+                          np.asarray(hyb.K1), hyb.kappa, hyb.delta0)
     gains = {k: (_per_joint(getattr(cc, k)) if getattr(cc, k) is not None else rule[k]) for k in rule}
     Ka = _per_joint(cc.Ka)
     if kind != "afb_classic":
@@ -139,18 +156,18 @@ def _controller(sc: Scenario, cc: object, afb: bool, model: object, true: object
                        Gamma1=np.asarray(hyb.Gamma1, dtype=float), Upsilon=np.asarray(hyb.Upsilon, dtype=float),
                        dob_time_constant=cc.dob_time_constant or 2.0 * eps2,
                        gravity_compensation=cc.gravity_compensation, adaptive_regressor=cc.adaptive_regressor,
-                       **gains)
+                       afb_compensated=cc.afb_compensated, **gains)
 
 
-def _hybrid(cfg: LawConfig, cc: object, true: object, traj: PaperTrajectory, dt: float, period: float,
+def _hybrid(cfg: LawConfig, cc: object, nominal: PlantParams, traj: PaperTrajectory, dt: float, period: float,
             tau_max: np.ndarray) -> HybridLaw:
-    """The hybrid law (or its repetitive reading) with α of eq (18)."""
+    """The hybrid law (or its repetitive reading) with α of eq (18) from the nominal model."""
     if cc.alpha == "auto":
         # the learning term must carry J q̈_d on an axis whose law has no Ĵ: no J column, or Ĵ frozen at 0
         ups, phi0 = np.asarray(cfg.Upsilon, dtype=float), np.asarray(cfg.phi0, dtype=float)
         no_J = (not cfg.has_J) | ((ups[:2] == 0) & (phi0[:2] == 0))
-        alpha = np.where(no_J, alpha_bounds(true, traj, margin=cc.alpha_margin, include_motor_inertia=True),
-                         alpha_bounds(true, traj, margin=cc.alpha_margin))
+        alpha = np.where(no_J, alpha_bounds(nominal, traj, margin=cc.alpha_margin, include_motor_inertia=True),
+                         alpha_bounds(nominal, traj, margin=cc.alpha_margin))
     else:
         alpha = np.asarray(cc.alpha, dtype=float)
     return HybridLaw(cfg, n=2, dt=dt, period=period, alpha=alpha, tau_max=tau_max)

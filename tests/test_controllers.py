@@ -80,10 +80,10 @@ def test_python_and_compiled_engines_agree_for_baselines(every_kind: object) -> 
         assert np.array_equal(recs[0], recs[1], equal_nan=True), v
 
 
-def test_afb_classic_with_zero_gain_is_pd(tmp_path: Path) -> None:
+def test_uncompensated_afb_classic_with_zero_gain_is_pd(tmp_path: Path) -> None:
     sc = _scenario(tmp_path, 'simulation = { duration = 1.0 }\n[variants.pd]\ncontroller = { kind = "pd" }\n'
-                   '[variants.afb0]\ncontroller = { kind = "afb_classic", Ka = [0.0, 0.0] }\n'
-                   '[variants.afb]\ncontroller = { kind = "afb_classic" }\n')
+                   '[variants.afb0]\ncontroller = { kind = "afb_classic", Ka = [0.0, 0.0], afb_compensated = false }\n'
+                   '[variants.afb]\ncontroller = { kind = "afb_classic", afb_compensated = false }\n')
     rec = {v: build_loop(sc, v).run().record for v in sc.variants}
     assert np.array_equal(rec["pd"].data, rec["afb0"].data, equal_nan=True)
     assert not np.array_equal(rec["pd"]["tau"], rec["afb"]["tau"])  # the gain is live when not zero
@@ -92,7 +92,7 @@ def test_afb_classic_with_zero_gain_is_pd(tmp_path: Path) -> None:
 def test_computed_torque_exact_model_beats_pd_by_100x(tmp_path: Path) -> None:
     """Friction zero, the true state fed back, the exact model: computed torque tracks eq (42) ≥ 100× better."""
     sc = _scenario(tmp_path, "simulation = { duration = 2.0 }\nplant = { Fs = [0.0, 0.0], Fv = [0.0, 0.0] }\n"
-                   + _variants(["pd", "computed_torque"]))
+                   + "nominal = { Fs = [0.0, 0.0], Fv = [0.0, 0.0] }\n" + _variants(["pd", "computed_torque"]))
     rms = {}
     for v in sc.variants:
         loop = build_loop(sc, v)
@@ -150,9 +150,61 @@ def test_dob_rejects_a_torque_step_with_its_q_filter_time_constant(tmp_path: Pat
         assert t63 == pytest.approx(tq[j], rel=0.2), (j, t63, tq[j])
 
 
+def _afb_loops(tmp_path: Path, duration: float) -> dict[str, object]:
+    """Compensated afb_classic at K_a = J_n/2 (``afb``) and at K_a = 0 (``pd``, its PD: J_n a_ref + Ĝ + F̂), on a
+    friction-free plant that the nominal model knows exactly, fed the true state.
+
+    K_a = J_n/2, not the default J_n: the true-state q̈ is one physics step old, so τ_k + (K_a/J) τ_(k−1) = …
+    has its pole at z = −K_a/J, on the unit circle at K_a = J (docs/controllers.md). The CHGO's estimate is
+    another loop; there the default is stable (pantilt-mj linear)."""
+    free = "plant = { Fs = [0.0, 0.0], Fv = [0.0, 0.0] }\nnominal = { Fs = [0.0, 0.0], Fv = [0.0, 0.0] }\n"
+    sc = _scenario(tmp_path, f"simulation = {{ duration = {duration} }}\n" + free
+                   + '[variants.afb]\ncontroller = { kind = "afb_classic" }\n'
+                   + '[variants.pd]\ncontroller = { kind = "afb_classic", Ka = [0.0, 0.0] }\n', "afb.toml")
+    loops = {v: build_loop(sc, v) for v in sc.variants}
+    for loop in loops.values():
+        loop.true_state = True
+    g = loops["afb"].law.gains
+    g[3] = 0.5 * g[4]  # baselines.B_KA = J_n/2 (B_JN)
+    return loops
+
+
+def test_compensated_afb_tracks_like_its_pd_without_disturbance(tmp_path: Path) -> None:
+    """Ideal acceleration (the true state), no disturbance, a plant whose inertia is J_n: the compensated form
+    tracks like its PD within 5 %. Tilt follows eq (42) with pan held at 0 (the tilt inertia J2 + D22 is then
+    constant and no coupling torque acts; pan's inertia varies with the tilt angle, where AFB rejects the
+    difference, so pan is not a PD-like case)."""
+    rms = {}
+    for v, loop in _afb_loops(tmp_path, 2.0).items():
+        loop.desired[:, :, 0] = 0.0
+        r = loop.run(np.array([0.0, loop.desired[0, 0, 1]]))
+        rms[v] = _rms(r.record["q_des"] - r.record["q"])[1]
+    assert rms["pd"] > 1e-5  # the tilt does track with an error
+    assert rms["afb"] == pytest.approx(rms["pd"], rel=0.05), rms
+
+
+def test_compensated_afb_divides_a_constant_disturbance_by_J_plus_Ka_over_J(tmp_path: Path) -> None:
+    """A setpoint held against a constant torque disturbance from t = 0.5 s, the true state fed back: the steady
+    error is the PD's × J_n/(J_n + K_a) within 5 % (K_a = J_n/2: two thirds), and the PD's is d/Kp."""
+    d = np.array([20.0, 5.0])
+    e, loops = {}, _afb_loops(tmp_path, 3.0)
+    for v, loop in loops.items():
+        loop.desired[:, 0, :] = [0.3, 0.2]
+        loop.desired[:, 1:, :] = 0.0
+        loop.disturbance[500:] = d
+        r = loop.run(np.array([0.3, 0.2]))
+        assert r.status == "completed"
+        e[v] = r.record["q_des"][-1] - r.record["q"][-1]
+    g = loops["afb"].law.gains
+    jn, ka, kp = g[4], g[3], g[0]  # baselines.B_JN, B_KA, B_KP
+    assert np.all(np.abs(e["pd"]) > 1e-4)  # the disturbance does leave an error
+    assert e["pd"] == pytest.approx(-d / kp, rel=0.05)
+    assert e["afb"] == pytest.approx(e["pd"] * jn / (jn + ka), rel=0.05), e
+
+
 def test_a_key_of_another_kind_is_a_one_line_error(tmp_path: Path) -> None:
-    with pytest.raises(ScenarioError, match=r"variants\.p\.controller\.K1: not a key of controller kind 'pd'"):
-        _scenario(tmp_path, '[variants.p]\ncontroller = { kind = "pd", K1 = [1.0, 1.0] }\n')
+    with pytest.raises(ScenarioError, match=r"variants\.p\.controller\.K2: not a key of controller kind 'pd'"):
+        _scenario(tmp_path, '[variants.p]\ncontroller = { kind = "pd", K2 = [1.0, 1.0] }\n')
     with pytest.raises(ScenarioError, match=r"compare\.baseline: no such variant"):
         _scenario(tmp_path, '[compare]\nbaseline = "nope"\n')
 

@@ -248,3 +248,24 @@ def test_existing_png_is_kept_without_force(tmp_path, capsys):
     assert main(["linear", PAPER, "--out", str(tmp_path)]) == 2
     assert "exists (use --force to overwrite)" in capsys.readouterr().err
     assert png.read_bytes() == b"keep"
+
+
+def test_every_built_in_kind_has_a_linear_report_with_the_hybrid_laws_names(tmp_path, capsys):
+    """`linear --variant pd --json` exits 0 with the hybrid law's JSON names; every built-in kind of
+    baselines.toml reports, and the baselines' default gains are the law's linear feedback (K1 included)."""
+    sc = load_scenario(ROOT / "scenarios" / "baselines.toml")
+    assert main(["linear", "baselines", "--variant", "pd", "--json", "--out", str(tmp_path)]) == 0
+    pd = json.loads(capsys.readouterr().out)
+    assert main(["linear", "baselines", "--variant", "afb", "--json", "--out", str(tmp_path), "--force"]) == 0
+    hyb = json.loads(capsys.readouterr().out)
+    assert sorted(pd) == sorted(hyb) and sorted(pd["axes"]["pan"]) == sorted(hyb["axes"]["pan"])
+    law = {ax: hyb["axes"][ax]["feedback_gains"] for ax in ("pan", "tilt")}
+    for v in sc.variants:
+        rep = linear.to_json(linear.report(sc, v))
+        for ax in ("pan", "tilt"):
+            fb = rep["axes"][ax]["feedback_gains"]
+            if v in ("pd", "dob", "adaptive"):  # the rule: the same Kp, Kd as the law's (Λ + κδ0² + K1)(Γ1, 1)
+                assert fb["e"] == pytest.approx(law[ax]["e"]) and fb["ed"] == pytest.approx(law[ax]["ed"]), v
+            if v == "pid":
+                assert fb["int_e"] == pytest.approx(law[ax]["int_e"])
+    assert pd["axes"]["pan"]["stable"] and pd["axes"]["pan"]["learning_gain_peak"] is None

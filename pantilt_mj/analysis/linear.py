@@ -64,6 +64,10 @@ class AxisLoop:
     read over consecutive ages from the youngest it reaches (hybrid.py: the
     linear interpolation (1 − f, f) of a non-integer T/Δt = N + f, or a
     Q-filter's taps), summing to 1; memory_leak: λ, the read scaled by 1 − λ.
+
+    A baseline (any built-in kind but the hybrid kernel's) has no memory and sets ``feedback`` = (c_e, c_ė,
+    c_∫, c_ë): τ = c_e e + c_ė ė + c_∫ ∫e + c_ë ë + d̂ + u, linearised at the mean pose with its adaptation
+    frozen (:func:`baseline_feedback`); ``dob`` = (w, J_n): the DOB's d̂ ← d̂ + w (τ_prev − J_n q̂̈ − d̂).
     """
 
     name: str
@@ -85,6 +89,17 @@ class AxisLoop:
     delay: int = 0
     memory_taps: tuple[float, ...] = (1.0,)
     memory_leak: float = 0.0
+    feedback: tuple[float, float, float, float] | None = None
+    dob: tuple[float, float] | None = None
+
+    @property
+    def linear_gains(self) -> tuple[float, float, float, float]:
+        """(c_e, c_ė, c_∫, c_ë) of the feedback, N·m/rad, N·m·s/rad, N·m/(rad·s), N·m·s²/rad: the baseline's, or
+        the hybrid law's (Λ + κδ² + K1)(Γ1, 1, Γ2) and K2 (eq 14, 21, 22; Ĵ q̂̈ not included)."""
+        if self.feedback is not None:
+            return self.feedback
+        k = self.Lambda + self.robust_gain + self.K1
+        return (k * self.Gamma1, k, k * self.Gamma2, self.K2)
 
     @cached_property
     def plant(self) -> tuple[np.ndarray, np.ndarray]:
@@ -116,8 +131,10 @@ def closed_loop(ax: AxisLoop, J_hat: float) -> StateSpace:
     no = 0 if ax.Ad is None else 4
     if ax.Ad is None and (J_hat != 0.0 or ax.K2 != 0.0):
         raise ValueError("the true-state model has no acceleration estimate: J_hat and K2 must be 0")
+    nd = 0 if ax.dob is None else 2
     iq, iv, ib, io, ii, ic = 0, 1, 2, 2 + L, 2 + L + no, 3 + L + no
-    n = ic + d
+    idob = ic + d
+    n = idob + nd
     unit = np.eye(n + 1)
     q, v = unit[iq], unit[iv]
     y = q if L == 0 else unit[ib + L - 1]  # encoder: the reading of L ticks ago
@@ -131,7 +148,13 @@ def closed_loop(ax: AxisLoop, J_hat: float) -> StateSpace:
     e, ed, edd = -q_hat, -v_hat, -a_hat  # eq (12), reference 0
     int_next = unit[ii] + ax.dt * e
     r = ed + ax.Gamma1 * e + ax.Gamma2 * int_next  # eq (14)
-    tau = (ax.Lambda + ax.robust_gain + ax.K1) * r + ax.K2 * edd + unit[n]  # eq (21), (22): ϑ̂ = u + K1 r + K2 ë
+    if ax.feedback is None:
+        tau = (ax.Lambda + ax.robust_gain + ax.K1) * r + ax.K2 * edd + unit[n]  # eq (21), (22): ϑ̂ = u + K1 r + K2 ë
+    else:  # a baseline: its linear feedback, the DOB's d̂ (the state, as baselines.py reads it before updating)
+        ce, ced, ci, cedd = ax.feedback
+        tau = ce * e + ced * ed + ci * int_next + cedd * edd + unit[n]
+        if ax.dob is not None:
+            tau = tau + unit[idob]
     if ax.acc_feedback:
         tau = tau + J_hat * a_hat  # eq (23): W Φ̂ with W from q̂̈
     applied = tau if d == 0 else unit[ic + d - 1]
@@ -143,10 +166,14 @@ def closed_loop(ax: AxisLoop, J_hat: float) -> StateSpace:
         rows[ib] = q
         rows[ib + 1:ib + L] = unit[ib:ib + L - 1]
     rows[io:io + no] = obs_next
-    rows[ii] = int_next
+    rows[ii] = int_next if ax.linear_gains[2] != 0.0 else 0.0  # no integral action: ∫e is not a state of it
     if d:
         rows[ic] = tau
         rows[ic + 1:ic + d] = unit[ic:ic + d - 1]
+    if ax.dob is not None:  # d̂' = d̂ + w (τ_prev − J_n q̂̈ − d̂), τ_prev' = τ
+        w, jn = ax.dob
+        rows[idob] = unit[idob] + w * (unit[idob + 1] - jn * a_hat - unit[idob])
+        rows[idob + 1] = tau
     out = np.stack([r, edd, tau])
     return StateSpace(A=rows[:, :n], B=rows[:, n], C=out[:, :n], D=out[:, n])
 
@@ -246,10 +273,11 @@ def analyse_axis(ax: AxisLoop, J_hat: float, locus_points: int = 101) -> dict[st
     sens = sensitivity(ax, J_hat, f)
     p = poles(ax, J_hat)
     stable = bool(np.abs(p).max() < 1.0)
+    memory = ax.feedback is None  # a baseline has no learning memory: no learning gain
     # an unstable loop has no steady-state frequency response: the gains are then not reported
-    lg_peak, lg_hz = _peak(f, lg) if stable else (None, None)
+    lg_peak, lg_hz = _peak(f, lg) if stable and memory else (None, None)
     s_peak, s_hz = _peak(f, sens) if stable else (None, None)
-    curves = [(f"evaluated Ĵ = {J_hat:.3g} kg·m²", lg)]
+    curves = [(f"evaluated Ĵ = {J_hat:.3g} kg·m²", lg)] if memory else []
     if Jc:
         curves += [(f"Ĵ = {x:g} × critical", learning_gain(ax, x * Jc, f)) for x in (0.5, 0.9)]
     J_grid = np.linspace(0.0, ax.M, locus_points)
@@ -261,6 +289,7 @@ def analyse_axis(ax: AxisLoop, J_hat: float, locus_points: int = 101) -> dict[st
         "D_jj_kgm2": ax.D_jj,
         "Fv": ax.Fv,
         "acc_feedback": ax.acc_feedback,
+        "feedback_gains": dict(zip(("e", "ed", "int_e", "edd"), ax.linear_gains)),
         "robust_gain": ax.robust_gain,
         "J_crit_kgm2": Jc,
         "J_crit_fraction": None if Jc is None else Jc / ax.M,
@@ -272,7 +301,7 @@ def analyse_axis(ax: AxisLoop, J_hat: float, locus_points: int = 101) -> dict[st
         "poles": [[float(z.real), float(z.imag)] for z in sorted(p, key=lambda z: (-abs(z), z.imag))],
         "learning_gain_peak": lg_peak,
         "learning_gain_peak_hz": lg_hz,
-        "learning_gain_dc": float(learning_gain(ax, J_hat, np.array([0.0]))[0]) if stable else None,
+        "learning_gain_dc": float(learning_gain(ax, J_hat, np.array([0.0]))[0]) if stable and memory else None,
         "sensitivity_peak": s_peak,
         "sensitivity_peak_hz": s_hz,
         "_plot": {"dt": ax.dt, "freqs": f, "learning_gain": curves, "locus": locus, "rho": rho,
@@ -300,11 +329,17 @@ def axis_loops(sc, variant: str, z_norm: float, delay_ticks: int | None = None) 
     if delay_ticks is None:
         delay_ticks = int(getattr(sc.simulation, "compute_delay_ticks", 0) or 0)
     law, obs, p = loop.law, loop.observer, loop.true_params
-    g, s = law.gains, law.scal
     T = loop.reference_period
     t = 4 * T + np.linspace(0.0, T, 4096, endpoint=False)  # one steady period, as dynamics.alpha_bounds
     q_mean = PaperTrajectory(start=sc.trajectory.start).sample(t).q.mean(axis=0)  # as runner builds it
     D = inertia(p, q_mean, with_motor=False)
+    if getattr(law, "kind", 0) != 0:  # a baseline
+        return [AxisLoop(
+            name=name, M=float(p.J[j] + D[j, j]), J_motor=float(p.J[j]), D_jj=float(D[j, j]), Fv=float(p.Fv[j]),
+            dt=loop.control_dt, Ad=obs.Ad[j].copy(), Bd=obs.Bd[j].copy(), Gamma1=0.0, Gamma2=0.0, Lambda=0.0,
+            K1=0.0, K2=0.0, robust_gain=0.0, acc_feedback=False, latency=int(loop.encoder.config.latency_samples),
+            delay=delay_ticks, **baseline_feedback(law, j, q_mean)) for j, name in enumerate(JOINTS)]
+    g, s = law.gains, law.scal
     robust = s[S_KAPPA] * (s[S_DELTA0] + s[S_DELTA1] * z_norm) ** 2  # eq (21) at ‖Z‖0
     taps, leak = _memory_read(s)
     afb = s[S_AFB] != 0.0
@@ -318,6 +353,45 @@ def axis_loops(sc, variant: str, z_norm: float, delay_ticks: int | None = None) 
             acc_feedback=bool(afb and s[S_DESIRED] == 0.0),
             latency=int(loop.encoder.config.latency_samples), delay=delay_ticks, memory_taps=taps, memory_leak=leak))
     return out
+
+
+def baseline_feedback(law, j: int, q_mean: np.ndarray) -> dict[str, object]:  # noqa: ANN001 - a BaselineLaw
+    """A baseline's linear feedback on joint j at the pose ``q_mean`` (rad), its adaptation frozen at Φ̂(0), as
+    :class:`AxisLoop`'s ``feedback`` and ``dob`` (baselines.py; e = −q̂, ė = −q̂̇, ë = −q̂̈, reference 0):
+
+    pd: (Kp, Kd); pid: + Ki; computed_torque: (M̂_jj(q̄)/J_n)(Kp, Kd), F̂v q̂̇ in c_ė; adaptive, Property 4
+    (Φ̂(0) = 0): Kd (Γ1, 1); adaptive, full regressor (Φ̂(0) the nominal model): Kd (Γ1, 1) + M̂_jj(q̄) Γ1 ė
+    + F̂v Γ1 e; dob: (Kp, Kd) + d̂; afb_classic: (J_n + K_a)/J_n (Kp, Kd), F̂v q̂̇, K_a ë (compensated) or
+    (Kp, Kd), K_a ë (uncompensated). Ĝ and F̂s sgn q̂̇ are left out, as the plant's gravity and dry friction.
+    """
+    from ..control.base import KINDS
+    from ..control.baselines import B_GAMMA1, B_JN, B_KA, B_KD, B_KI, B_KP, B_TQ, N_COMP, N_FV
+    from ..plant.dynamics import inertia
+
+    g, s = law.gains, law.scal
+    kp, kd, ki, ka, jn = (float(g[r, j]) for r in (B_KP, B_KD, B_KI, B_KA, B_JN))
+    fv = float(s[N_FV + j])
+    m_hat = float(inertia(law.nominal, q_mean)[j, j])
+    name = law.name
+    fb: tuple[float, float, float, float]
+    if name in ("pd", "dob"):
+        fb = (kp, kd, 0.0, 0.0)
+    elif name == "pid":
+        fb = (kp, kd, ki, 0.0)
+    elif name == "computed_torque":
+        fb = (m_hat / jn * kp, m_hat / jn * kd - fv, 0.0, 0.0)
+    elif name == "adaptive":
+        g1 = float(g[B_GAMMA1, j])
+        full = law.kind != KINDS["adaptive"].kind
+        fb = (kd * g1 + (fv * g1 if full else 0.0), kd + (m_hat * g1 if full else 0.0), 0.0, 0.0)
+    elif name == "afb_classic" and s[N_COMP] != 0.0:
+        fb = ((jn + ka) / jn * kp, (jn + ka) / jn * kd - fv, 0.0, ka)
+    elif name == "afb_classic":
+        fb = (kp, kd, 0.0, ka)
+    else:  # pragma: no cover - a new kind must say its linear feedback here
+        raise ValueError(f"no linear model of controller kind {name!r}")
+    dob = (law.dt / (float(g[B_TQ, j]) + law.dt), jn) if name == "dob" else None
+    return {"feedback": fb, "dob": dob}
 
 
 def _memory_read(scal: np.ndarray) -> tuple[tuple[float, ...], float]:
@@ -367,9 +441,12 @@ def report(sc, variant: str, z_norm: float | str = 0.0, J_hat: list[float] | str
         raise UserError(f"--delay-ticks: must be a non-negative integer, got {delay_ticks}")
     if duration is not None and not (math.isfinite(duration) and duration > 0):
         raise UserError(f"--duration: must be positive, got {duration}")
-    if sc.controller_for(variant).kind != "hybrid":
-        raise UserError(f"--variant: the linear analysis is of the hybrid law; {variant!r} runs controller kind "
-                        f"{sc.controller_for(variant).kind!r}")
+    from ..control.base import KINDS
+
+    kind = sc.controller_for(variant).kind
+    if kind not in KINDS:
+        raise UserError(f"--variant: the linear analysis is of the built-in kinds; {variant!r} runs a user's "
+                        f"controller {kind!r}")
     if J_hat == "run" and not sc.variants[variant].afb:
         raise UserError(f"--j-hat run: variant {variant!r} has no J^ (afb = false)")
     run: dict[str, object] | None = None
@@ -399,6 +476,7 @@ def report(sc, variant: str, z_norm: float | str = 0.0, J_hat: list[float] | str
     return {
         "scenario": sc.name,
         "variant": variant,
+        "controller": kind,
         "dt_s": loops[0].dt,
         "z_norm": z0,
         "z_norm_source": "run" if z_norm == "run" else "option",
@@ -421,7 +499,7 @@ def to_json(rep: dict[str, object]) -> dict[str, object]:
 
 def format_report(rep: dict[str, object]) -> str:
     """The human-readable report."""
-    lines = [f"Linear analysis of {rep['scenario']} [{rep['variant']}], per axis at Δt = {rep['dt_s'] * 1e3:g} ms: "
+    lines = [f"Linear analysis of {rep['scenario']} [{rep['variant']}] ({rep['controller']}), per axis at Δt = {rep['dt_s'] * 1e3:g} ms: "
              f"kappa delta^2 at ||Z|| = {rep['z_norm']:.3g} ({rep['z_norm_source']}), "
              f"J^ from {rep['J_hat_source']}, delay {rep['delay_ticks']} tick(s), "
              f"encoder latency {rep['encoder_latency_ticks']} tick(s); dry friction and adaptation left out"]
@@ -442,7 +520,11 @@ def format_report(rep: dict[str, object]) -> str:
             f"    at J^ = {a['J_hat_kgm2']:.3f} kg·m² ({a['J_hat_fraction']:.3f} of J + D_jj): max |z| "
             f"{a['spectral_radius']:.6f} ({'stable' if a['stable'] else 'UNSTABLE'})"
             + ("" if ld is None else f", least-damped pole {ld['freq_hz']:.3g} Hz, damping {ld['damping']:.3g}"),
+            "    linear feedback: " + ", ".join(f"{k} {v:.4g}" for k, v in a["feedback_gains"].items())
+            + " (N·m per rad, rad/s, rad·s, rad/s²)",
             "    the loop is unstable at this J^: no learning gain or sensitivity" if not a["stable"] else
+            f"    no learning memory; sensitivity peak {a['sensitivity_peak']:.3f} at {a['sensitivity_peak_hz']:.3g} Hz"
+            if a["learning_gain_peak"] is None else
             f"    learning gain |Q(1 + K1 P)| peak {a['learning_gain_peak']:.3f} "
             f"at {a['learning_gain_peak_hz']:.3g} Hz "
             f"(DC {a['learning_gain_dc']:.3f}; above 1: the memory amplifies that frequency every period); "
@@ -464,7 +546,8 @@ def write_png(axes: dict[str, dict[str, object]], path: Path, title: str) -> Non
         pl = a["_plot"]
         M = a["J_total_kgm2"]
         frac = pl["J_grid"] / M
-        s = np.log(pl["locus"].astype(complex)) / pl["dt"]
+        z = pl["locus"].astype(complex)
+        s = np.log(np.where(z == 0, np.nan, z)) / pl["dt"]  # a pole at 0 (a state without dynamics) has no s
         sc = row[0].scatter(s.real.ravel(), (s.imag / (2 * np.pi)).ravel(),
                             c=np.repeat(frac, s.shape[1]), s=4, cmap="viridis", vmin=0, vmax=1)
         row[0].axvline(0.0, color="k", lw=0.8)
@@ -485,7 +568,8 @@ def write_png(axes: dict[str, dict[str, object]], path: Path, title: str) -> Non
         row[2].axhline(1.0, color="k", lw=0.8)
         if row[2].get_legend_handles_labels()[0]:
             row[2].legend(loc="lower left", fontsize=8)
-        peak = ("unstable at the evaluated Ĵ" if not a["stable"] else
+        peak = ("unstable at the evaluated Ĵ" if not a["stable"] else "no learning memory"
+                if a["learning_gain_peak"] is None else
                 f"peak {a['learning_gain_peak']:.3g} at {a['learning_gain_peak_hz']:.3g} Hz")
         row[2].set(xlabel="frequency (Hz)", ylabel="|Q (1 + K1 P)| per period",
                    title=f"{name}: learning gain per period ({peak})")

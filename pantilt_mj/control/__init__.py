@@ -3,8 +3,8 @@ eq 14, 20-25, 33) and the textbook baselines (`baselines`). Imports plant and se
 MuJoCo or the simulation.
 """
 
-from .base import (KINDS, BaselineLaw, ControllerContext, KindInfo, UserController, baseline_gains, control_step,
-                   kind_keys, load_user_controller)
+from .base import (KINDS, BaselineLaw, ControllerContext, KindInfo, Tunable, UserController, baseline_gains,
+                   control_step, kind_keys, load_user_controller, tunables)
 
-__all__ = ["KINDS", "KindInfo", "BaselineLaw", "ControllerContext", "UserController", "baseline_gains",
-           "control_step", "kind_keys", "load_user_controller"]
+__all__ = ["KINDS", "KindInfo", "BaselineLaw", "ControllerContext", "Tunable", "UserController", "baseline_gains",
+           "control_step", "kind_keys", "load_user_controller", "tunables"]

@@ -38,7 +38,7 @@ from ..plant.dynamics import PlantParams, inertia
 from ..errors import UserError
 from .hybrid import G_TAUMAX, law_step
 
-__all__ = ["KINDS", "KindInfo", "control_step", "BaselineLaw", "ControllerContext", "UserController",
+__all__ = ["KINDS", "KindInfo", "Tunable", "tunables", "control_step", "BaselineLaw", "ControllerContext", "UserController",
            "load_user_controller", "KIND_HYBRID", "KIND_USER", "baseline_gains", "kind_keys"]
 
 KIND_HYBRID = 0
@@ -46,26 +46,65 @@ KIND_USER = -1  # a user's controller: the Python engine calls it between the ti
 
 
 @dataclass(frozen=True)
+class Tunable:
+    """A ``[controller]`` key the tuner may set (``pantilt-mj tune``), drawn log-uniform in [low, high].
+
+    ``low``/``high``: one entry per joint for a per-joint key (pan, tilt), one for a scalar key, four for
+    ``Upsilon`` (J entries then Fs entries), in the key's own unit (scenarios/README.md). A user's controller
+    declares its own as a class attribute ``tunable`` of these, with keys of its ``[controller.params]``.
+    """
+
+    key: str
+    low: tuple[float, ...]
+    high: tuple[float, ...]
+
+    def names(self) -> list[str]:
+        """The study's parameter names: ``Kp.pan``, ``Kp.tilt``; ``Upsilon.0`` … ; a scalar key's own name."""
+        if len(self.low) == 1:
+            return [self.key]
+        labels = ("pan", "tilt") if len(self.low) == 2 else tuple(str(i) for i in range(len(self.low)))
+        return [f"{self.key}.{x}" for x in labels]
+
+
+def _decade(key: str, *default: float) -> Tunable:
+    """A key tuned over a decade either side of its default (eq 43-44, or the gain rule's value)."""
+    return Tunable(key, tuple(d / 10.0 for d in default), tuple(d * 10.0 for d in default))
+
+
+# the tunable keys' defaults: eq (43)-(44) and the rule (Kd = Λ + κδ0² + K1 = 71, 23; Kp = Kd Γ1; Ki = Kd Γ2),
+# classic AFB's K_a = J_n of the default model (kg·m²), the DOB's t_Q = 2 ε2 (s)
+_KP, _KD, _KI = _decade("Kp", 1420.0, 322.0), _decade("Kd", 71.0, 23.0), _decade("Ki", 1420.0, 460.0)
+_LAW = (_decade("Lambda", 40.0, 12.0), _decade("K1", 30.0, 10.0), _decade("Gamma1", 20.0, 14.0),
+        _decade("Gamma2", 20.0, 20.0))
+
+
+@dataclass(frozen=True)
 class KindInfo:
-    """A built-in kind: its dispatch id, whether it reads q̂̈, what its ``theta_hat`` column holds, its own keys."""
+    """A built-in kind: its dispatch id, whether it reads q̂̈, what its ``theta_hat`` column holds, its own keys,
+    and the keys ``pantilt-mj tune`` may set with their ranges (docs/controllers.md, "Tunable keys")."""
 
     kind: int
     reads_acceleration: bool
     signal: str
     keys: tuple[str, ...]
+    tunable: tuple[Tunable, ...] = ()
 
 
 _PD_KEYS = ("Kp", "Kd", "model_scale", "gravity_compensation")
 KINDS: dict[str, KindInfo] = {
-    "hybrid": KindInfo(KIND_HYBRID, True, "learning feedforward ϑ̂ (eq 22)", ()),
-    "repetitive": KindInfo(KIND_HYBRID, False, "learning feedforward ϑ̂ (eq 22 without ë)", ()),
-    "pd": KindInfo(KIND_PD, False, "gravity compensation Ĝ(q̂)", _PD_KEYS),
-    "pid": KindInfo(KIND_PID, False, "integral term Ki ∫e", ("Kp", "Kd", "Ki")),
-    "computed_torque": KindInfo(KIND_CT, False, "model torque τ − Kp e − Kd ė", ("Kp", "Kd", "model_scale")),
+    "hybrid": KindInfo(KIND_HYBRID, True, "learning feedforward ϑ̂ (eq 22)", (), _LAW),
+    "repetitive": KindInfo(KIND_HYBRID, False, "learning feedforward ϑ̂ (eq 22 without ë)", (), _LAW),
+    "pd": KindInfo(KIND_PD, False, "gravity compensation Ĝ(q̂)", _PD_KEYS, (_KP, _KD)),
+    "pid": KindInfo(KIND_PID, False, "integral term Ki ∫e", ("Kp", "Kd", "Ki"), (_KP, _KD, _KI)),
+    "computed_torque": KindInfo(KIND_CT, False, "model torque τ − Kp e − Kd ė", ("Kp", "Kd", "model_scale"),
+                                (_KP, _KD)),
     "adaptive": KindInfo(KIND_ADAPTIVE, False, "adaptive feedforward Y Φ̂",
-                         ("Kd", "model_scale", "gravity_compensation", "adaptive_regressor")),
-    "dob": KindInfo(KIND_DOB, True, "disturbance estimate d̂", ("Kp", "Kd", "model_scale", "dob_time_constant")),
-    "afb_classic": KindInfo(KIND_AFB, True, "acceleration feedback K_a (q̈_d − q̂̈)", _PD_KEYS + ("Ka",)),
+                         ("Kd", "model_scale", "gravity_compensation", "adaptive_regressor"),
+                         (_KD, _decade("Gamma1", 20.0, 14.0), _decade("Upsilon", 20.0, 20.0, 20.0, 20.0))),
+    "dob": KindInfo(KIND_DOB, True, "disturbance estimate d̂", ("Kp", "Kd", "model_scale", "dob_time_constant"),
+                    (_KP, _KD, _decade("dob_time_constant", 0.03))),
+    "afb_classic": KindInfo(KIND_AFB, True, "acceleration feedback K_a (a_ref − q̂̈) (uncompensated: K_a (q̈_d − q̂̈))",
+                            _PD_KEYS + ("Ka", "afb_compensated"), (_KP, _KD, _decade("Ka", 4.9, 1.57))),
 }
 
 
@@ -75,7 +114,7 @@ _HYBRID_KEYS = ("Gamma1", "Gamma2", "Lambda", "K1", "K2", "Upsilon", "kappa", "d
                 "memory_leak", "phi_min", "phi_max", "alpha", "alpha_margin", "period")
 _REPETITIVE_KEYS = ("Gamma1", "Gamma2", "Lambda", "K1", "kappa", "delta0", "delta1", "anti_windup", "q_filter_hz",
                     "memory_leak", "alpha", "alpha_margin", "period")
-_RULE_KEYS = ("Gamma1", "Gamma2", "Lambda", "kappa", "delta0")
+_RULE_KEYS = ("Gamma1", "Gamma2", "Lambda", "K1", "kappa", "delta0")
 
 
 def kind_keys(kind: str) -> set[str]:
@@ -107,19 +146,15 @@ class _NoJ:
     has_J: bool = False
 
 
-@dataclass(frozen=True)
-class _WithJ:
-    has_J: bool = True
-
-
-def baseline_gains(Gamma1: np.ndarray, Gamma2: np.ndarray, Lambda: np.ndarray, kappa: float,
+def baseline_gains(Gamma1: np.ndarray, Gamma2: np.ndarray, Lambda: np.ndarray, K1: np.ndarray, kappa: float,
                    delta0: float) -> dict[str, np.ndarray]:
     """The baselines' default gains: the hybrid law's linear feedback at ‖Z‖ = 0 (docs/controllers.md).
 
-    The hybrid law applies (Λ + κδ0²) r_h with r_h = ė + Γ1 e + Γ2 ∫e (eq 14, 21), so Kd = Λ + κδ0²
+    Within one tick the hybrid law applies (Λ + κδ0²) r_h (eq 21) plus the learning term's K1 r_h (eq 22:
+    ϑ̂ = sat(ϑ̂(t − T)) + K1 r_h + K2 ë), with r_h = ė + Γ1 e + Γ2 ∫e (eq 14), so Kd = Λ + κδ0² + K1
     [N·m·s/rad], Kp = Kd Γ1 [N·m/rad], Ki = Kd Γ2 [N·m/(rad·s)].
     """
-    kd = np.asarray(Lambda, dtype=float) + kappa * delta0**2
+    kd = np.asarray(Lambda, dtype=float) + kappa * delta0**2 + np.asarray(K1, dtype=float)
     return {"Kd": kd, "Kp": kd * np.asarray(Gamma1, dtype=float), "Ki": kd * np.asarray(Gamma2, dtype=float)}
 
 
@@ -145,6 +180,7 @@ class BaselineLaw:
     dob_time_constant: float
     gravity_compensation: bool = True
     adaptive_regressor: str = "property4"
+    afb_compensated: bool = True
     kind: int = field(init=False)
     reads_acceleration: bool = field(init=False)
 
@@ -169,7 +205,7 @@ class BaselineLaw:
             raise UserError(f"controller.dob_time_constant: must be positive, got {self.dob_time_constant!r}")
         g[B_TQ] = self.dob_time_constant
         self.gains = g
-        self.scal = nominal_scalars(self.nominal, self.dt, self.gravity_compensation)
+        self.scal = nominal_scalars(self.nominal, self.dt, self.gravity_compensation, self.afb_compensated)
         self.int_e = np.zeros(n)
         self.mem = np.zeros((2, n))
         adaptive = self.kind == KIND_ADAPTIVE
@@ -180,7 +216,10 @@ class BaselineLaw:
             self._phi0 = np.zeros(2 * n) if adaptive else np.full(2 * n, np.nan)
         self.phi = self._phi0.copy()
         self.out = np.zeros((5, n))
-        self.config = _WithJ() if adaptive else _NoJ()
+        # no baseline estimates J: Slotine-Li's inertia columns carry the link's inertia with the motor's (Property
+        # 4: J + D_jj lumped; the full regressor: a + J1, d22 + J2), so the record's J_hat is NaN for every
+        # baseline; F̂s is an estimate of Fs (docs/controllers.md, "Identifiable parameters")
+        self.config = _NoJ()
 
     def reset(self) -> None:
         """Zero the integral and the observer/work memory; Φ̂ back to its initial value."""
@@ -272,8 +311,19 @@ class UserLaw:
         return ""
 
 
-def load_user_controller(spec: str, ctx: ControllerContext, search: Path | None) -> UserLaw:
-    """``"package.module:Name"`` → the built controller; ``search``: a folder tried first (the scenario's)."""
+def tunables(kind: str, search: Path | None = None) -> tuple[Tunable, ...]:
+    """The keys ``pantilt-mj tune`` may set for ``kind``: a built-in kind's declaration, or a user's class
+    attribute ``tunable`` (its keys then name ``[controller.params]`` entries, returned as ``params.KEY``)."""
+    if kind in KINDS:
+        return KINDS[kind].tunable
+    declared = getattr(_user_class(kind, search), "tunable", ())
+    if not all(isinstance(t, Tunable) for t in declared):
+        raise UserError(f"controller.kind: {kind}.tunable must be a tuple of pantilt_mj.control.Tunable")
+    return tuple(Tunable(f"params.{t.key}", t.low, t.high) for t in declared)
+
+
+def _user_class(spec: str, search: Path | None) -> type:
+    """The class ``"package.module:Name"`` names; ``search``: a folder tried first (the scenario's)."""
     mod_name, _, cls_name = spec.partition(":")
     if not mod_name or not cls_name.isidentifier():
         raise UserError(f"controller.kind: a user controller is 'package.module:Name', got {spec!r}")
@@ -293,6 +343,12 @@ def load_user_controller(spec: str, ctx: ControllerContext, search: Path | None)
     cls = getattr(module, cls_name, None)
     if cls is None:
         raise UserError(f"controller.kind: module {mod_name!r} has no {cls_name!r}")
+    return cls
+
+
+def load_user_controller(spec: str, ctx: ControllerContext, search: Path | None) -> UserLaw:
+    """``"package.module:Name"`` → the built controller; ``search``: a folder tried first (the scenario's)."""
+    cls = _user_class(spec, search)
     try:
         impl = cls(ctx)
     except UserError:

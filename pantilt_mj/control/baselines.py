@@ -26,9 +26,14 @@ References (docs/controllers.md has the equations and the gain rule):
 * ``dob`` — disturbance observer (Ohnishi, Shibata & Murakami, IEEE/ASME
   Trans. Mechatronics 1(1) (1996)): d̂ = Q (τ − J_n q̂̈), Q = 1/(t_Q s + 1),
   τ = J_n q̈_d + Kp e + Kd ė + d̂.
-* ``afb_classic`` — PD + gravity compensation + the conventional negative
-  acceleration feedback of motion control, τ += K_a (q̈_d − q̂̈) (e.g.
-  Studenny & Bélanger, AIAA GNC 1984; Kempf & Kobayashi, IEEE Trans. CST 7(5), 1999).
+* ``afb_classic`` — acceleration feedback as motion control defines it, the
+  outer loop scaled so the nominal closed loop is unchanged: τ = (J_n + K_a)
+  a_ref − K_a q̂̈ + Ĝ(q̂) + F̂v q̂̇ + F̂s sgn q̂̇, a_ref = q̈_d + (Kd ė + Kp e)/J_n;
+  a disturbance is divided by (J + K_a)/J below the acceleration estimate's
+  bandwidth (Studenny & Bélanger, AIAA GNC 1984; de Jager, Mechatronics 4(5),
+  1994; Kempf & Kobayashi, IEEE Trans. CST 7(5), 1999). ``afb_compensated =
+  false``: the uncompensated PD + Ĝ + K_a (q̈_d − q̂̈), whose K_a adds to the
+  effective inertia and lowers the bandwidth.
 
 ``repetitive`` is not here: it is the hybrid kernel with its adaptation and
 acceleration terms off (:func:`pantilt_mj.control.base.build_controller`).
@@ -44,15 +49,17 @@ import numpy as np
 from .hybrid import G_ALPHA, G_TAUMAX, _sat, _sgn
 
 __all__ = ["baseline_step", "B_KP", "B_KD", "B_KI", "B_KA", "B_JN", "B_GAMMA1", "B_UPS_J", "B_UPS_F", "B_ROWS",
-           "N_A", "N_B", "N_C", "N_D22", "N_J", "N_FV", "N_FS", "N_GM", "N_LEN", "KIND_PD", "KIND_PID", "KIND_CT",
+           "N_A", "N_B", "N_C", "N_D22", "N_J", "N_FV", "N_FS", "N_GM", "N_COMP", "N_LEN", "KIND_PD", "KIND_PID", "KIND_CT",
            "KIND_ADAPTIVE", "KIND_DOB", "KIND_AFB", "KIND_ADAPTIVE_FULL", "P_LEN", "nominal_scalars", "full_phi0"]
 
 # Kind ids of the compiled dispatch (0 is the hybrid kernel, pantilt_mj.control.base).
 KIND_PD, KIND_PID, KIND_CT, KIND_ADAPTIVE, KIND_DOB, KIND_AFB, KIND_ADAPTIVE_FULL = 1, 2, 3, 4, 5, 6, 7
-# Φ̂ of the full eq (6) regressor: [J1, J2, Fs1, Fs2] first (where the record reads Ĵ and F̂s), then the model's
-# a, b, c, d22 (kg·m²: D11 = a + b cos q2 + c cos² q2, D22 = d22), gm (N·m: G2 = gm cos q2) and Fv1, Fv2 (N·m·s/rad).
-P_A, P_B, P_C, P_D22, P_GM, P_FV = 4, 5, 6, 7, 8, 9
-P_LEN = 11
+# Φ̂ of the full eq (6) regressor, identifiable: the constant terms of the inertia, a + J1 and d22 + J2 (kg·m²:
+# D11 + J1 = (a + J1) + b cos q2 + c cos² q2, D22 + J2; J and a, d22 share one column each, so only their sums are
+# identifiable), then Fs1, Fs2 (N·m, where the record reads F̂s), b, c (kg·m²), gm (N·m: G2 = gm cos q2) and
+# Fv1, Fv2 (N·m·s/rad).
+P_B, P_C, P_GM, P_FV = 4, 5, 6, 7
+P_LEN = 9
 
 # Rows of a baseline's gain array (shape (B_ROWS, n)); G_ALPHA and G_TAUMAX keep the hybrid law's rows so the
 # loop, the events and the metrics read the torque limit where they always do.
@@ -61,13 +68,15 @@ assert G_ALPHA == 5 and G_TAUMAX == 6
 B_GAMMA1, B_UPS_J, B_UPS_F, B_TQ = 7, 8, 9, 10
 B_ROWS = 11
 # Scalars of the nominal model (eq 6 with our reading of D11): D11 = a + b cos q2 + c cos² q2 + J1, D22 = d22 + J2,
-# G2 = gm cos q2; then J (n), Fv (n), Fs (n), the control period and the gravity-compensation switch.
+# G2 = gm cos q2; then J (n), Fv (n), Fs (n), the control period, the gravity-compensation switch and afb_classic's
+# compensated-form switch.
 N_A, N_B, N_C, N_D22, N_GM, N_DT, N_GRAV = 0, 1, 2, 3, 4, 5, 6
 N_J, N_FV, N_FS = 7, 9, 11
-N_LEN = 13
+N_COMP = 13
+N_LEN = 14
 
 
-def nominal_scalars(p: object, dt: float, gravity_compensation: bool) -> np.ndarray:
+def nominal_scalars(p: object, dt: float, gravity_compensation: bool, afb_compensated: bool = True) -> np.ndarray:
     """The scalar array of a baseline from nominal :class:`~pantilt_mj.plant.dynamics.PlantParams` ``p``."""
     from ..plant.dynamics import _coefficients
 
@@ -77,6 +86,7 @@ def nominal_scalars(p: object, dt: float, gravity_compensation: bool) -> np.ndar
     s[N_GM] = 0.5 * p.m2 * p.g * p.l2  # eq (5): G2 = ½ m2 g l2 cos q2
     s[N_DT] = dt
     s[N_GRAV] = float(gravity_compensation)
+    s[N_COMP] = float(afb_compensated)
     s[N_J:N_J + 2], s[N_FV:N_FV + 2], s[N_FS:N_FS + 2] = p.J, p.Fv, p.Fs
     return s
 
@@ -120,7 +130,7 @@ def full_phi0(p: object) -> np.ndarray:
     from ..plant.dynamics import _coefficients
 
     a, b, c, d22 = _coefficients(p)
-    return np.array([*p.J, *p.Fs, a, b, c, d22, 0.5 * p.m2 * p.g * p.l2, *p.Fv])
+    return np.array([a + p.J[0], d22 + p.J[1], *p.Fs, b, c, 0.5 * p.m2 * p.g * p.l2, *p.Fv])
 
 
 @numba.njit(cache=True)
@@ -128,7 +138,8 @@ def _slotine_li_full(est: np.ndarray, des: np.ndarray, gains: np.ndarray, phi: n
                      dt: float) -> None:
     """Slotine-Li with the full regressor of eq (5)-(6): τ = Kd s + Y(q̂, q̂̇, q̇_r, q̈_r) Φ̂, Φ̂̇ = Υ Yᵀ s.
 
-    Υ: the law's J entry of each joint for D's a, b, c, d22 (pan's) and J_j, its Fs entry for gm, Fv_j, Fs_j.
+    Υ: the law's J entry of each joint for its inertia constant (a + J1, d22 + J2) and pan's for b, c; its Fs
+    entry for gm, Fv_j, Fs_j.
     Adaptation is frozen on a tick where a saturated joint's s pushes further into the limit.
     """
     q2, qd1, qd2 = est[0, 1], est[1, 0], est[1, 1]
@@ -136,15 +147,14 @@ def _slotine_li_full(est: np.ndarray, des: np.ndarray, gains: np.ndarray, phi: n
     s = (_reference(est, des, gains, 0, 0), _reference(est, des, gains, 1, 0))  # tuples: nothing on the heap
     vr = (_reference(est, des, gains, 0, 1), _reference(est, des, gains, 1, 1))
     ar = (_reference(est, des, gains, 0, 2), _reference(est, des, gains, 1, 2))
-    # eq (6) with our D11: rows of Y over [J1, J2, Fs1, Fs2, a, b, c, d22, gm, Fv1, Fv2]
+    # eq (6) with our D11: rows of Y over [a + J1, d22 + J2, Fs1, Fs2, b, c, gm, Fv1, Fv2]
     y1b = c2 * ar[0] - qd2 * s2 * vr[0]
     y1c = c2 * c2 * ar[0] - qd1 * s22 * vr[1]
     y2b = 0.5 * s2 * qd1 * vr[0]
     y2c = 0.5 * s22 * qd1 * vr[0]
-    ff1 = (phi[0] * ar[0] + phi[2] * _sgn(vr[0]) + phi[P_A] * ar[0] + phi[P_B] * y1b + phi[P_C] * y1c
-           + phi[P_FV] * vr[0])
-    ff2 = (phi[1] * ar[1] + phi[3] * _sgn(vr[1]) + phi[P_B] * y2b + phi[P_C] * y2c + phi[P_D22] * ar[1]
-           + phi[P_GM] * c2 + phi[P_FV + 1] * vr[1])
+    ff1 = phi[0] * ar[0] + phi[2] * _sgn(vr[0]) + phi[P_B] * y1b + phi[P_C] * y1c + phi[P_FV] * vr[0]
+    ff2 = (phi[1] * ar[1] + phi[3] * _sgn(vr[1]) + phi[P_B] * y2b + phi[P_C] * y2c + phi[P_GM] * c2
+           + phi[P_FV + 1] * vr[1])
     freeze = False
     for j in range(2):
         tau = gains[B_KD, j] * s[j] + (ff1 if j == 0 else ff2)
@@ -162,10 +172,8 @@ def _slotine_li_full(est: np.ndarray, des: np.ndarray, gains: np.ndarray, phi: n
     phi[1] += dt * uj[1] * ar[1] * s[1]
     phi[2] += dt * uf[0] * _sgn(vr[0]) * s[0]
     phi[3] += dt * uf[1] * _sgn(vr[1]) * s[1]
-    phi[P_A] += dt * uj[0] * ar[0] * s[0]
     phi[P_B] += dt * uj[0] * (y1b * s[0] + y2b * s[1])
     phi[P_C] += dt * uj[0] * (y1c * s[0] + y2c * s[1])
-    phi[P_D22] += dt * uj[1] * ar[1] * s[1]
     phi[P_GM] += dt * uf[1] * c2 * s[1]
     phi[P_FV] += dt * uf[0] * vr[0] * s[0]
     phi[P_FV + 1] += dt * uf[1] * vr[1] * s[1]
@@ -211,7 +219,15 @@ def baseline_step(kind: int, k: int, est: np.ndarray, des: np.ndarray, gains: np
         elif kind == KIND_DOB:
             sig = mem[0, j]
             tau = gains[B_JN, j] * des[2, j] + kp * e + kd * ed + sig
-        else:  # pd, pid, afb_classic
+        elif kind == KIND_AFB and scal[N_COMP] != 0.0:
+            # compensated AFB: a_ref = q̈_d + (Kd ė + Kp e)/J_n, τ = (J_n + K_a) a_ref − K_a q̂̈ + Ĝ + F̂
+            jn = gains[B_JN, j]
+            a_ref = des[2, j] + (kd * ed + kp * e) / jn
+            sig = gains[B_KA, j] * (a_ref - est[2, j])
+            qd_hat = est[1, j]
+            tau = (jn * a_ref + sig + _gravity(scal, est[0], j) + scal[N_FV + j] * qd_hat
+                   + scal[N_FS + j] * _sgn(qd_hat))
+        else:  # pd, pid, uncompensated afb_classic
             tau = kp * e + kd * ed + _gravity(scal, est[0], j)
             if kind == KIND_PID:
                 sig = gains[B_KI, j] * (int_e[j] + e * dt)

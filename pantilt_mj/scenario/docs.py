@@ -20,8 +20,8 @@ from pydantic.fields import FieldInfo
 from pydantic_core import PydanticUndefined
 
 from ..sim import events as ev
-from .schema import (Attribution, AttributionStep, Check, Controller, Encoder, Expect, Observer, Plant, Scenario,
-                       Simulation, Trajectory, Variant)
+from .schema import (Attribution, AttributionStep, Check, Controller, Encoder, Expect, Nominal, Observer, Plant,
+                     Scenario, Simulation, Trajectory, Variant)
 
 __all__ = ["render", "main"]
 
@@ -250,7 +250,8 @@ def render() -> str:
         *_table(Scenario, skip=("path", "text")),
         "",
     ]
-    sections = [("simulation", Simulation), ("plant", Plant), ("trajectory", Trajectory), ("encoder", Encoder),
+    sections = [("simulation", Simulation), ("plant", Plant), ("nominal", Nominal), ("trajectory", Trajectory),
+                ("encoder", Encoder),
                 ("observer", Observer), ("controller", Controller)]
     for name, model in sections:
         out += [f"## `[{name}]`", "", _doc(model), "", *_table(model), ""]

@@ -52,18 +52,26 @@ class Simulation(_Section):
         "or python (the reference engine; same record to the bit); --engine overrides it (docs/engine.md)")
 
 
-class Plant(_Section):
-    """The MJCF plant and parameter overrides (models/README.md lists the defaults)."""
+class _ModelKeys(_Section):
+    """The model file and the parameters the analytic model of eq (5)-(6) holds."""
 
     model: str | None = Field(None, description="MJCF path, relative to the scenario file; default models/pan_tilt.xml")
     J: PerJoint | None = Field(None, description="motor inertia (joint armature), kg·m², per joint")
     Fs: PerJoint | None = Field(None, description="static friction (frictionloss), N·m, per joint")
     Fv: PerJoint | None = Field(None, description="viscous friction (damping), N·m·s/rad, per joint")
-    torque_limit: PerJoint | None = Field(None, description="actuator limit (ctrlrange), N·m, per joint")
     m1: float | None = Field(None, gt=0, description="pan disk mass, kg")
     m2: float | None = Field(None, gt=0, description="tilt rod mass, kg")
     l1: float | None = Field(None, gt=0, description="pan radius (tilt pivot), m")
     l2: float | None = Field(None, gt=0, description="tilt rod length, m")
+
+    def overrides(self) -> dict[str, object]:
+        return {k: v for k, v in self.model_dump(exclude={"model", "q0"}).items() if v is not None}
+
+
+class Plant(_ModelKeys):
+    """The MJCF plant and parameter overrides (models/README.md lists the defaults)."""
+
+    torque_limit: PerJoint | None = Field(None, description="actuator limit (ctrlrange), N·m, per joint")
     q0: list[float] | None = Field(None, min_length=2, max_length=2, description="initial joint angles, rad; default q_d(0)")
     timestep: float | None = Field(None, gt=0, description="physics step, s (default 0.0005); the control period must be a whole number of steps")
     solreffriction: list[float] | None = Field(
@@ -86,8 +94,15 @@ class Plant(_Section):
     cogging_periods: PerJoint | None = Field(
         None, description="cogging periods N per joint revolution, a whole number ≥ 1 where A > 0, per joint")
 
-    def overrides(self) -> dict[str, object]:
-        return {k: v for k, v in self.model_dump(exclude={"model", "q0"}).items() if v is not None}
+
+class Nominal(_ModelKeys):
+    """The controller's model of the plant (docs/controllers.md, "what a controller knows"): the model file's
+    parameters with these overrides, what a designer believes; each key defaults to the file's value.
+    ``[plant]`` overrides, events and a sweep's ``plant_perturbation`` change the plant only; every controller
+    reads this model × ``controller.model_scale``."""
+
+    model: str | None = Field(None, description="MJCF path the model is read from, relative to the scenario file; "
+                              "default plant.model's file (models/pan_tilt.xml)")
 
 
 class Trajectory(_Section):
@@ -127,18 +142,22 @@ class Controller(_Section):
                       "adaptive, dob, afb_classic, or a user's controller 'package.module:Name' (found beside the "
                       "scenario file or installed)")
     Kp: PerJoint | None = Field(None, description="baselines: proportional gain, N·m/rad (default Kd·Gamma1)")
-    Kd: PerJoint | None = Field(None, description="baselines: derivative gain, N·m·s/rad (default Lambda + kappa·delta0²)")
+    Kd: PerJoint | None = Field(None, description="baselines: derivative gain, N·m·s/rad (default Lambda + "
+                                "kappa·delta0² + K1)")
     Ki: PerJoint | None = Field(None, description="pid: integral gain, N·m/(rad·s) (default Kd·Gamma2)")
-    Ka: PerJoint | None = Field(None, description="afb_classic: acceleration feedback gain, kg·m² (default the "
-                                "nominal inertia at q = 0)")
-    model_scale: float = Field(1.0, gt=0, description="baselines: the nominal model is the plant's parameters "
-                               "(masses, inertias, friction) times this factor (model error; default 1, exact)")
+    Ka: PerJoint | None = Field(None, description="afb_classic: acceleration feedback gain, kg·m² (default J_n, "
+                                "the nominal inertia at q = 0)")
+    afb_compensated: bool = Field(True, description="afb_classic: the compensated form τ = (J_n + K_a) a_ref − K_a q̂̈ "
+                                  "+ Ĝ + F̂, a_ref = q̈_d + (Kd ė + Kp e)/J_n (default true); false: the "
+                                  "uncompensated PD + Ĝ + K_a (q̈_d − q̂̈)")
+    model_scale: float = Field(1.0, gt=0, description="the controller's model is [nominal]'s parameters (masses, "
+                               "inertias, friction) times this factor (model error on top of [nominal]; default 1)")
     gravity_compensation: bool = Field(True, description="pd, afb_classic, adaptive: add Ĝ(q̂) of the nominal "
                                        "model (default true)")
     adaptive_regressor: Literal["property4", "full"] = Field(
         "property4", description="adaptive: Slotine-Li's regressor, Property 4's [diag(q̈_r) diag(sgn q̇_r)] with "
-        "Φ̂(0) = 0 and Ĝ from the nominal model, or the full eq (5)-(6) regressor (11 parameters, Φ̂(0) the "
-        "nominal model's)")
+        "Φ̂(0) = 0 and Ĝ from the nominal model, or the full eq (5)-(6) regressor (9 identifiable parameters, "
+        "Φ̂(0) the nominal model's)")
     dob_time_constant: float | None = Field(None, gt=0, description="dob: time constant of the Q-filter on the "
                                             "disturbance estimate, s (default 2·observer.eps2)")
     params: dict[str, object] | None = Field(None, description="a user's controller: its own table, passed as "
@@ -296,6 +315,7 @@ class Scenario(_Section):
     description: str = Field("", description="what the experiment asks")
     simulation: Simulation = Field(default_factory=Simulation)
     plant: Plant = Field(default_factory=Plant)
+    nominal: Nominal = Field(default_factory=Nominal)
     trajectory: Trajectory = Field(default_factory=Trajectory)
     encoder: Encoder = Field(default_factory=Encoder)
     observer: Observer = Field(default_factory=Observer)
@@ -317,6 +337,13 @@ class Scenario(_Section):
             return None
         base = self.path.parent if self.path else Path.cwd()
         return (base / self.plant.model).resolve()
+
+    def nominal_model_path(self) -> Path | None:
+        """The MJCF the controller's model is read from: ``nominal.model``, else ``plant.model``'s."""
+        if self.nominal.model is None:
+            return self.model_path()
+        base = self.path.parent if self.path else Path.cwd()
+        return (base / self.nominal.model).resolve()
 
     def controller_for(self, variant: str) -> Controller:
         """[controller] with the variant's overrides merged in."""
@@ -520,6 +547,9 @@ def scenario_from_dict(raw: dict, path: Path, text: str = "") -> Scenario:
     mp = sc.model_path()
     if mp is not None and not mp.is_file():
         raise ScenarioError(f"{path}: plant.model: file not found, got {sc.plant.model!r}")
+    mp = sc.nominal_model_path()
+    if sc.nominal.model is not None and not mp.is_file():
+        raise ScenarioError(f"{path}: nominal.model: file not found, got {sc.nominal.model!r}")
     return sc
 
 
