@@ -14,7 +14,6 @@ their targets and renamed into place together once the command is done.
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import signal
 import sys
@@ -32,7 +31,8 @@ from ..output.report import format_attribution, format_robustness, format_tables
 if TYPE_CHECKING:  # pragma: no cover
     from ..scenario.schema import Scenario
 
-EXIT_CHECK, EXIT_USAGE, EXIT_DIVERGED, EXIT_INTERNAL, EXIT_INTERRUPTED = 1, 2, 3, 4, 130
+from .common import (EXIT_CHECK, EXIT_DIVERGED, EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_USAGE, NON_NEGATIVE,
+                     POSITIVE_INT, SECONDS, SEED, _flag_type, _float_where, _int_at_least, _load, _scenario_path)
 
 DESCRIPTION = """\
 A MuJoCo testbed for Han & Unel's acceleration-based hybrid learning-adaptive
@@ -53,53 +53,6 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message: str) -> None:  # type: ignore[override]
         raise UserError(f"{self.prog}: {message}")
-
-
-def _flag_type(check: Callable[[str], object], what: str) -> Callable[[str], object]:
-    """An argparse ``type``: ``check(text)`` or a one-line error saying what was expected."""
-    def parse(text: str) -> object:
-        try:
-            return check(text)
-        except (ValueError, OverflowError):
-            raise argparse.ArgumentTypeError(f"must be {what}, got {text!r}") from None
-    parse.__name__ = what
-    return parse
-
-
-def _int_at_least(lo: int) -> Callable[[str], int]:
-    def check(text: str) -> int:
-        v = int(text)
-        if v < lo:
-            raise ValueError
-        return v
-    return check
-
-
-def _float_where(ok: Callable[[float], bool]) -> Callable[[str], float]:
-    def check(text: str) -> float:
-        v = float(text)
-        if not (math.isfinite(v) and ok(v)):
-            raise ValueError
-        return v
-    return check
-
-
-SEED = _flag_type(_int_at_least(0), "a non-negative integer")
-POSITIVE_INT = _flag_type(_int_at_least(1), "a positive integer")
-SECONDS = _flag_type(_float_where(lambda v: v > 0), "a positive number of seconds")
-NON_NEGATIVE = _flag_type(_float_where(lambda v: v >= 0), "a non-negative number")
-
-
-def _scenario_path(arg: str) -> Path:
-    from ..library import resolve_scenario
-
-    return resolve_scenario(arg)
-
-
-def _load(arg: str):  # noqa: ANN202 - a Scenario
-    from ..scenario.schema import load_scenario
-
-    return load_scenario(_scenario_path(arg))
 
 
 def _top(args: argparse.Namespace) -> Path:
@@ -825,6 +778,8 @@ def build_parser() -> argparse.ArgumentParser:
                    default=30.0, metavar="S", help="length, s (default 30; the report's window starts at 3 s)")
     s.add_argument("--seed", type=SEED, default=0, metavar="N", help="encoder noise seed (default 0)")
     s.set_defaults(func=cmd_estimators)
+    from . import tune
+    tune.add_parser(sub)
     return p
 
 

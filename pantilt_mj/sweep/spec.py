@@ -50,9 +50,9 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from ..errors import ScenarioError, UserError
 from ..plant.model import JOINTS, load_model, read_params
-from ..scenario.schema import Scenario, _format, scenario_from_dict
+from ..scenario.schema import Scenario, _format, scenario_from_dict, wrap
 
-__all__ = ["Axis", "SweepFile", "Point", "Sweep", "load_sweep", "PERTURBED", "perturbation_columns"]
+__all__ = ["Axis", "SweepFile", "Point", "Sweep", "load_sweep", "PERTURBED", "perturbation_columns", "perturbed_plant"]
 
 # Plant parameters the perturbation draws, in draw order (per-joint ones per joint).
 PERTURBED = ("J", "Fs", "Fv", "m1", "m2", "l1", "l2")
@@ -293,6 +293,16 @@ def _plant_overrides(drawn: dict[str, float]) -> dict[str, object]:
     out: dict[str, object] = {p: [drawn[f"plant.{p}.{j}"] for j in JOINTS] for p in _PER_JOINT}
     out.update({p: drawn[f"plant.{p}"] for p in PERTURBED[3:]})
     return out
+
+
+def perturbed_plant(sc, seed: int, frac: float) -> dict[str, object]:  # noqa: ANN001 - a Scenario
+    """``[plant]`` overrides with each parameter of ``sc``'s plant drawn within ± ``frac`` from ``seed`` (the
+    sweep's ``plant_perturbation`` draw, for a run outside a sweep: ``pantilt-mj tune``)."""
+    try:
+        plant = read_params(load_model(sc.model_path(), sc.plant.overrides()))
+    except UserError as exc:
+        raise wrap(sc.path, exc) from None
+    return _plant_overrides(_perturb(plant, seed, frac))
 
 
 def load_sweep(path: str | Path) -> Sweep:

@@ -1,0 +1,94 @@
+"""``pantilt-mj tune``: tune one variant's controller gains on Optuna (study logic: :mod:`pantilt_mj.sweep.tune`)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from ..errors import UserError
+from .common import EXIT_INTERRUPTED, POSITIVE_INT, SECONDS, SEED, _flag_type, _float_where, _load
+
+__all__ = ["add_parser", "run"]
+
+
+def _per_axis(text: str) -> list[float]:
+    """``PAN,TILT``: two positive numbers."""
+    v = [float(x) for x in text.split(",")]
+    if len(v) != 2 or not all(x > 0 and x < float("inf") for x in v):
+        raise ValueError
+    return v
+
+
+PER_AXIS = _flag_type(_per_axis, "two positive numbers PAN,TILT (N·m)")
+FRACTION = _flag_type(_float_where(lambda v: 0 <= v < 1), "a fraction in [0, 1)")
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    s = subparsers.add_parser(
+        "tune", help="tune one variant's controller gains on Optuna (TPE or CMA-ES, trials on Dask)",
+        description="Tune the gains the variant's controller kind declares tunable (docs/controllers.md), "
+        "log-uniform in their ranges, to minimise the mean RMS e over both axes and the tuning set (each "
+        "SCENARIO at --seeds seeds), subject to RMS tau and chatter_tau within budgets per axis; diverged "
+        "trials are infeasible. The study is DIR/study.db (SQLite, readable with Optuna); writes "
+        "DIR/tuned.toml (the scenario with the best gains as variant V_tuned), DIR/tune.json and "
+        "DIR/convergence.png (docs/contest.md).")
+    s.add_argument("scenario", nargs="+", metavar="SCENARIO",
+                   help="scenario TOML file(s) or shipped name(s): the tuning set (each must have the variant)")
+    s.add_argument("--variant", required=True, metavar="V", help="the variant whose controller is tuned")
+    s.add_argument("--trials", type=POSITIVE_INT, default=30, metavar="N",
+                   help="complete trials the study should have (default 30; with --resume: the new total)")
+    s.add_argument("--seeds", type=POSITIVE_INT, default=1, metavar="K",
+                   help="seeds per scenario in the tuning set: its simulation.seed + 0..K-1 (default 1)")
+    s.add_argument("--plant-perturbation", type=FRACTION, default=0.0, metavar="F",
+                   help="each seed's plant parameters drawn within ± F of the scenario's, as a sweep's "
+                   "plant_perturbation (the controller's model stays the nominal one; default 0)")
+    s.add_argument("--duration", type=SECONDS, metavar="S", help="run length, simulated s (default the scenario's)")
+    s.add_argument("--sampler", choices=("tpe", "cmaes"), default="tpe",
+                   help="Optuna's TPE with constraints (default) or CMA-ES (infeasible trials penalised)")
+    s.add_argument("--seed", type=SEED, default=0, metavar="N", help="the sampler's seed (default 0)")
+    s.add_argument("--torque-budget", type=PER_AXIS, metavar="PAN,TILT",
+                   help="RMS tau budget per axis, N·m (default: compare.baseline's on the tuning set × 1.05)")
+    s.add_argument("--chatter-budget", type=PER_AXIS, metavar="PAN,TILT",
+                   help="chatter_tau budget per axis, N·m above 3 Hz (default: 0.25 × the torque budget)")
+    s.add_argument("--workers", type=POSITIVE_INT, metavar="W",
+                   help="local worker processes, one trial each at a time (default: one per core)")
+    s.add_argument("--scheduler", metavar="ADDRESS", help="submit to a running Dask scheduler, tcp://HOST:PORT")
+    s.add_argument("--out", metavar="DIR", help="study folder (default runs/tune/<scenario>_<variant>)")
+    s.add_argument("--resume", action="store_true", help="add trials to the study in DIR up to --trials")
+    s.add_argument("--no-progress", action="store_true",
+                   help="no progress bar (it is off anyway when stderr is not a terminal)")
+    s.set_defaults(func=run)
+    return s
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..sweep.tune import TuneSet, tune
+
+    if args.workers is not None and args.scheduler:
+        raise UserError("--workers: not with --scheduler (the running cluster has its own workers)")
+    scenarios = [_load(a) for a in args.scenario]
+    for sc in scenarios:
+        if args.variant not in sc.variants:
+            raise UserError(f"--variant: {args.variant!r} is not in {sc.path} (has {', '.join(sc.variants)})")
+        if args.duration is not None and args.duration * sc.simulation.control_rate < 1:
+            raise UserError(f"--duration: shorter than one control tick of {sc.path}, got {args.duration:g}")
+    out = Path(args.out) if args.out else Path("runs") / "tune" / f"{scenarios[0].name}_{args.variant}"
+    if out.exists() and not out.is_dir():
+        raise UserError(f"--out: {out} is a file, not a folder")
+    tset = TuneSet(scenarios, args.variant, args.seeds, args.plant_perturbation, args.duration)
+    try:
+        summary = tune(tset, out, args.trials, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
+                       sampler=args.sampler, seed=args.seed, torque_budget=args.torque_budget,
+                       chatter_budget=args.chatter_budget, progress=not args.no_progress)
+    except KeyboardInterrupt:
+        print(f"interrupted: the finished trials are kept in {out / 'study.db'} (--resume continues)",
+              file=sys.stderr)
+        return EXIT_INTERRUPTED
+    print(json.dumps(summary, indent=2))
+    wrote = ["tune.json", "convergence.png"] + (["tuned.toml"] if summary["best_params"] is not None else [])
+    print("wrote " + ", ".join(str(out / w) for w in wrote))
+    if summary["best_params"] is None:
+        print("no feasible trial: no tuned.toml (raise --trials or the budgets)", file=sys.stderr)
+    return 0

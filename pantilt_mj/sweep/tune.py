@@ -1,0 +1,382 @@
+"""``pantilt-mj tune``: one variant's controller gains tuned on Optuna, its trials on the sweep engine's Dask cluster.
+
+The study lives in ``DIR/study.db`` (SQLite, Optuna's own storage: ``optuna.load_study(study_name="tune",
+storage="sqlite:///DIR/study.db")`` reads it), so a tune resumes and can be inspected with Optuna's tools.
+
+* **Search space**: the keys the variant's kind declares (:data:`pantilt_mj.control.base.KINDS`, ``tunable``;
+  a user's controller its class's ``tunable``), each entry log-uniform in its range. Trial 0 is the kind's
+  default (the centre of every range), so the tuned gains are never worse than the default on the tuning set.
+* **Tuning set**: the scenarios given, each at ``seeds`` seeds (its ``simulation.seed`` + 0, 1, …), each seed's
+  plant drawn within ± ``plant_perturbation`` of the scenario's plant (the sweep's draw,
+  :func:`pantilt_mj.sweep.spec.perturbed_plant`); the controller's model stays the nominal one.
+* **Objective**: the mean RMS e (deg) over both axes and every run of the set (minimised).
+* **Constraints**: per axis, the mean RMS τ over the set ≤ the torque budget (default: the scenarios'
+  ``compare.baseline`` variant on the same set × 1.05) and the mean ``chatter_tau`` ≤ the chatter budget
+  (default: :data:`CHATTER_FRACTION` × the torque budget); a run that does not complete (diverged: a torque
+  command beyond 100 × the limit, |q| beyond a turn, a non-finite value) makes the trial infeasible, with the
+  objective :data:`FAILED_DEG`. TPE takes the constraints as Optuna constraints; CMA-ES (which has none) is told
+  the objective plus :data:`FAILED_DEG` for an infeasible trial.
+* **Parallel**: one trial's runs are one task on the cluster; as many trials are in flight as it has threads.
+  Ctrl-C: the finished trials are in the study; the ones in flight are marked failed and not counted.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+import sys
+import time
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..control.base import Tunable, tunables
+from ..errors import UserError
+from ..output.files import atomic_write_bytes, atomic_write_json, atomic_write_text
+from ..plant.model import JOINTS
+from ..scenario.schema import Scenario, scenario_from_dict
+from .engine import _RUN_LOCK, _Cluster, _one_line, _progress, metric_row
+from .spec import perturbed_plant
+
+__all__ = ["TuneSet", "tune", "run_trial", "evaluate", "STUDY_FILE", "STUDY_NAME", "SAMPLERS", "FAILED_DEG",
+           "CHATTER_FRACTION", "TORQUE_MARGIN", "CONSTRAINTS", "to_toml"]
+
+STUDY_FILE = "study.db"
+STUDY_NAME = "tune"
+SAMPLERS = ("tpe", "cmaes")
+FAILED_DEG = 90.0  # deg: the objective of a trial with a run that did not complete (and CMA-ES's penalty)
+TORQUE_MARGIN = 1.05  # the default torque budget: the baseline variant's RMS τ × this
+CHATTER_FRACTION = 0.25  # the default chatter budget: this × the torque budget, per axis (N·m above 3 Hz)
+CONSTRAINTS = tuple(f"{m}_{ax}" for m in ("rms_tau", "chatter_tau") for ax in JOINTS)
+
+
+@dataclass
+class TuneSet:
+    """What a tune is scored on: the scenarios, the variant tuned, seeds per scenario, the plant's spread and the
+    run length (s; None: each scenario's own)."""
+
+    scenarios: list[Scenario]
+    variant: str
+    seeds: int = 1
+    plant_perturbation: float = 0.0
+    duration: float | None = None
+
+    def runs(self) -> list[dict]:
+        """One entry per run: the scenario's TOML table (the seed's drawn plant applied), its path, text, seed."""
+        out = []
+        for sc in self.scenarios:
+            raw = tomllib.loads(sc.text)
+            for i in range(self.seeds):
+                seed = sc.simulation.seed + i
+                table = copy.deepcopy(raw)
+                if self.plant_perturbation > 0:
+                    table.setdefault("plant", {}).update(perturbed_plant(sc, seed, self.plant_perturbation))
+                out.append({"scenario": table, "path": str(sc.path), "text": sc.text, "seed": seed})
+        return out
+
+    def describe(self) -> dict[str, object]:
+        """The set as the study stores it (a resume must tune on the same set)."""
+        return {"scenarios": [str(sc.path) for sc in self.scenarios], "variant": self.variant, "seeds": self.seeds,
+                "plant_perturbation": self.plant_perturbation, "duration": self.duration}
+
+
+def _set(table: dict, variant: str, key: str, value: object) -> None:
+    """``variants.V.controller.KEY`` (or ``…controller.params.NAME`` for ``params.NAME``) = value."""
+    cc = table.setdefault("variants", {}).setdefault(variant, {}).setdefault("controller", {})
+    if key.startswith("params."):
+        cc = cc.setdefault("params", {})
+        key = key.removeprefix("params.")
+    cc[key] = value
+
+
+def _values(space: tuple[Tunable, ...], params: dict[str, float]) -> dict[str, object]:
+    """A trial's parameters as ``[controller]`` values: a per-joint key a list, a scalar key a number."""
+    out: dict[str, object] = {}
+    for t in space:
+        v = [float(params[n]) for n in t.names()]
+        out[t.key] = v[0] if len(v) == 1 else v
+    return out
+
+
+def run_trial(task: dict) -> dict:
+    """Run one trial's runs in this process (a Dask task): ``{"rows": [metric_row, …]}``, a failed row per
+    run that raised. ``task``: variant, values (key → value), runs (:meth:`TuneSet.runs`), duration."""
+    from ..runner import run_variant
+
+    rows = []
+    for run in task["runs"]:
+        table = copy.deepcopy(run["scenario"])
+        for k, v in task["values"].items():
+            _set(table, task["variant"], k, v)
+        try:
+            sc = scenario_from_dict(table, Path(run["path"]), run["text"])
+            with _RUN_LOCK:
+                vr = run_variant(sc, task["variant"], seed=run["seed"], duration=task["duration"])
+            rows.append(metric_row(vr.metrics))
+        except Exception as exc:  # noqa: BLE001 - a trial that cannot run is infeasible, not a crash
+            rows.append({"status": "failed", "reason": _one_line(exc)})
+    return {"rows": rows}
+
+
+def _axis_mean(rows: list[dict], name: str) -> list[float]:
+    return [float(np.mean([r[f"{ax}_{name}"] for r in rows])) for ax in JOINTS]
+
+
+def evaluate(rows: list[dict], torque_budget: list[float], chatter_budget: list[float]) -> dict[str, object]:
+    """A trial's score: ``objective`` (deg), ``constraints`` (:data:`CONSTRAINTS` → value, feasible where ≤ 0:
+    the mean RMS τ and chatter minus their budgets, per axis, N·m), ``feasible``, and the means it came from."""
+    ok = all(r["status"] == "completed" and r.get("pan_rms_e_deg") is not None for r in rows)
+    if not ok:
+        bad = next(r for r in rows if r["status"] != "completed" or r.get("pan_rms_e_deg") is None)
+        return {"objective": FAILED_DEG, "constraints": dict.fromkeys(CONSTRAINTS, 1.0), "feasible": False,
+                "reason": f"{bad['status']}: {bad.get('reason', '')}"}
+    e = _axis_mean(rows, "rms_e_deg")
+    tau, chat = _axis_mean(rows, "rms_tau"), _axis_mean(rows, "chatter_tau")
+    over = [t - b for t, b in zip(tau, torque_budget)] + [c - b for c, b in zip(chat, chatter_budget)]
+    return {"objective": float(np.mean(e)), "constraints": dict(zip(CONSTRAINTS, over)),
+            "feasible": all(c <= 0 for c in over), "rms_e_deg": e, "rms_tau": tau, "chatter_tau": chat}
+
+
+def _sampler(name: str, seed: int):  # noqa: ANN202 - an optuna sampler
+    import optuna
+
+    if name == "cmaes":
+        return optuna.samplers.CmaEsSampler(seed=seed, warn_independent_sampling=False)
+    return optuna.samplers.TPESampler(seed=seed)  # it reads the constraints each trial sets (Trial.set_constraint)
+
+
+def _open_study(out: Path, resume: bool, sampler: str, seed: int, tset: TuneSet):  # noqa: ANN202 - optuna.Study
+    import optuna
+
+    db = out / STUDY_FILE
+    if db.exists() and not resume:
+        raise UserError(f"--out: {db} exists (use --resume to add trials to it, or another --out)")
+    if resume and not db.exists():
+        raise UserError(f"--resume: no study in {out} ({STUDY_FILE} not found)")
+    out.mkdir(parents=True, exist_ok=True)
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    study = optuna.create_study(study_name=STUDY_NAME, storage=f"sqlite:///{db}", load_if_exists=resume,
+                                sampler=_sampler(sampler, seed), direction="minimize")
+    if resume:
+        stored = study.user_attrs.get("tuning_set")
+        if stored != tset.describe():
+            diff = next(k for k in tset.describe() if (stored or {}).get(k) != tset.describe()[k])
+            raise UserError(f"--resume: the study in {out} was tuned with {diff} = {(stored or {}).get(diff)!r}, "
+                            f"not {tset.describe()[diff]!r}")
+        if study.user_attrs.get("sampler") != sampler:
+            raise UserError(f"--sampler: the study in {out} uses {study.user_attrs.get('sampler')!r}")
+    return study
+
+
+def _budgets(study, cl, tset: TuneSet, torque: list[float] | None,  # noqa: ANN001 - optuna.Study, _Cluster
+             chatter: list[float] | None) -> tuple[list[float], list[float]]:
+    """The study's budgets: stored on its first call (a resume must not change them), else measured/given."""
+    if "torque_budget" in study.user_attrs:
+        stored = study.user_attrs["torque_budget"], study.user_attrs["chatter_budget"]
+        for flag, given, have in (("--torque-budget", torque, stored[0]), ("--chatter-budget", chatter, stored[1])):
+            if given is not None and not np.allclose(given, have):
+                raise UserError(f"{flag}: the study's budget is {have}, got {given}")
+        return stored
+    if torque is None:
+        base = {sc.compare.baseline for sc in tset.scenarios}
+        for sc in tset.scenarios:
+            if sc.compare.baseline not in sc.variants:
+                raise UserError(f"--torque-budget: required, {sc.path} has no variant {sc.compare.baseline!r} "
+                                "(compare.baseline) to measure the budget on")
+        if len(base) > 1:
+            raise UserError(f"--torque-budget: required, the scenarios' compare.baseline differ ({sorted(base)})")
+        rows = cl.client.submit(run_trial, {"variant": base.pop(), "values": {}, "runs": tset.runs(),
+                                            "duration": tset.duration}, pure=False).result()["rows"]
+        if any(r["status"] != "completed" for r in rows):
+            raise UserError("--torque-budget: required, the baseline variant does not complete on the tuning set")
+        torque = [TORQUE_MARGIN * x for x in _axis_mean(rows, "rms_tau")]
+    if chatter is None:
+        chatter = [CHATTER_FRACTION * x for x in torque]
+    study.set_user_attr("torque_budget", list(torque))
+    study.set_user_attr("chatter_budget", list(chatter))
+    return list(torque), list(chatter)
+
+
+def _complete(study) -> list:  # noqa: ANN001, ANN202 - optuna.Study, FrozenTrials
+    from optuna.trial import TrialState
+
+    return study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
+
+
+def tune(tset: TuneSet, out: Path, trials: int, workers: int | None = None, scheduler: str | None = None,
+         resume: bool = False, sampler: str = "tpe", seed: int = 0, torque_budget: list[float] | None = None,
+         chatter_budget: list[float] | None = None, progress: bool = True) -> dict[str, object]:
+    """Run the study in ``out`` until it has ``trials`` complete trials; write the outputs; return tune.json.
+
+    KeyboardInterrupt propagates once the trials in flight are marked failed (the finished ones are stored).
+    """
+    import optuna
+    from distributed import as_completed
+    from optuna.trial import TrialState
+
+    sc0 = tset.scenarios[0]
+    space = tunables(sc0.controller_for(tset.variant).kind, sc0.path.parent.resolve() if sc0.path else None)
+    if not space:
+        raise UserError(f"--variant: controller kind {sc0.controller_for(tset.variant).kind!r} of "
+                        f"{tset.variant!r} declares no tunable keys")
+    dists = {n: optuna.distributions.FloatDistribution(lo, hi, log=True)
+             for t in space for n, lo, hi in zip(t.names(), t.low, t.high)}
+    study = _open_study(out, resume, sampler, seed, tset)
+    runs = tset.runs()
+    cl = _Cluster(workers, scheduler)
+    try:
+        budget, chatter = _budgets(study, cl, tset, torque_budget, chatter_budget)
+        if not resume:
+            study.set_user_attr("tuning_set", tset.describe())
+            study.set_user_attr("sampler", sampler)
+            study.enqueue_trial({n: math.sqrt(d.low * d.high) for n, d in dists.items()})  # the kind's default
+        todo = trials - len(_complete(study))
+        bar = _progress(trials, trials - max(todo, 0), progress and sys.stderr.isatty())
+        in_flight: dict[str, object] = {}
+        ac = as_completed()
+
+        def submit() -> None:
+            trial = study.ask(dists)
+            task = {"variant": tset.variant, "values": _values(space, trial.params), "runs": runs,
+                    "duration": tset.duration}
+            fut = cl.client.submit(run_trial, task, key=f"tune-{trial.number}-{time.time_ns()}", pure=False)
+            in_flight[fut.key] = trial
+            ac.add(fut)
+
+        try:
+            for _ in range(min(todo, cl.threads())):
+                submit()
+            asked = len(in_flight)
+            for fut in ac:
+                trial = in_flight.pop(fut.key)
+                score = evaluate(fut.result()["rows"], budget, chatter)
+                for k, v in score.items():
+                    trial.set_user_attr(k, v)
+                for k, v in score["constraints"].items():
+                    trial.set_constraint(k, v)
+                penalty = 0.0 if score["feasible"] or sampler == "tpe" else FAILED_DEG
+                study.tell(trial, score["objective"] + penalty)
+                if bar is not None:
+                    bar.update(1)
+                if asked < todo:
+                    submit()
+                    asked += 1
+        except KeyboardInterrupt:
+            for trial in in_flight.values():
+                study.tell(trial, state=TrialState.FAIL)
+            raise
+        finally:
+            if bar is not None:
+                bar.close()
+    finally:
+        try:
+            cl.close()
+        except Exception:  # noqa: BLE001 - shutting down after Ctrl-C; the trials are stored
+            pass
+    return write_outputs(study, out, tset, space)
+
+
+def _best(study):  # noqa: ANN001, ANN202 - optuna.Study → FrozenTrial or None
+    feasible = [t for t in _complete(study) if t.user_attrs.get("feasible")]
+    return min(feasible, key=lambda t: (t.user_attrs["objective"], t.number), default=None)
+
+
+def write_outputs(study, out: Path, tset: TuneSet, space: tuple[Tunable, ...]) -> dict[str, object]:  # noqa: ANN001
+    """DIR/tune.json, DIR/tuned.toml (the best feasible trial as variant ``<V>_tuned``) and DIR/convergence.png."""
+    done = _complete(study)
+    best = _best(study)
+    summary = {
+        "best_value": None if best is None else best.user_attrs["objective"],
+        "best_params": None if best is None else dict(best.params),
+        "n_trials": len(done),
+        "feasible_fraction": sum(bool(t.user_attrs.get("feasible")) for t in done) / len(done) if done else 0.0,
+        "torque_budget": study.user_attrs["torque_budget"],
+    }
+    if best is not None:
+        atomic_write_text(out / "tuned.toml", tuned_scenario(tset, _values(space, best.params), len(done)))
+    atomic_write_bytes(out / "convergence.png", _convergence_png(done, tset.variant))
+    atomic_write_json(out / "tune.json", summary)
+    return summary
+
+
+def tuned_scenario(tset: TuneSet, values: dict[str, object], n_trials: int) -> str:
+    """The first scenario with variant ``<V>_tuned`` added (the variant's table with the tuned values); paths
+    made absolute so the file runs from DIR; its ``[expect]`` left out (its figures are the original's)."""
+    sc = tset.scenarios[0]
+    table = tomllib.loads(sc.text)
+    table.pop("expect", None)
+    table["name"] = f"{sc.name}_{tset.variant}_tuned"
+    for section in ("plant", "nominal"):
+        if sc.path is not None and "model" in table.get(section, {}):
+            table[section]["model"] = str((sc.path.parent / table[section]["model"]).resolve())
+    variant = copy.deepcopy(table.get("variants", {}).get(tset.variant, {}))
+    variant["label"] = f"{variant.get('label') or tset.variant}, tuned ({n_trials} trials)"
+    table.setdefault("variants", {})[f"{tset.variant}_tuned"] = variant
+    for k, v in values.items():
+        _set(table, f"{tset.variant}_tuned", k, v)
+    text = (f"# {sc.name} with variant {tset.variant}_tuned: the best feasible gains of pantilt-mj tune "
+            f"({n_trials} trials)\n" + to_toml(table))
+    scenario_from_dict(tomllib.loads(text), sc.path or Path("tuned.toml"), text)  # it must load as written
+    return text
+
+
+def _key(k: str) -> str:
+    return k if k.replace("_", "").replace("-", "").isalnum() else json.dumps(k)
+
+
+def _inline(v: object) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(v)
+    if isinstance(v, str):
+        return json.dumps(v, ensure_ascii=False)
+    if isinstance(v, dict):
+        return "{ " + ", ".join(f"{_key(k)} = {_inline(x)}" for k, x in v.items()) + " }"
+    return "[" + ", ".join(_inline(x) for x in v) + "]"
+
+
+def to_toml(table: dict, prefix: str = "") -> str:
+    """A TOML document of a table of strings, numbers, booleans, lists and tables (what tomllib reads back)."""
+    def is_tables(v: object) -> bool:
+        return isinstance(v, list) and bool(v) and all(isinstance(x, dict) for x in v)
+
+    lines = [f"{_key(k)} = {_inline(v)}" for k, v in table.items() if not isinstance(v, dict) and not is_tables(v)]
+    for k, v in table.items():
+        name = f"{prefix}{_key(k)}"
+        if isinstance(v, dict):
+            body = to_toml(v, f"{name}.").strip("\n")
+            lines += ["", body] if body.startswith("[") else ["", f"[{name}]", body]  # no empty [a] above [a.b]
+        elif is_tables(v):
+            for item in v:
+                lines += ["", f"[[{name}]]", to_toml(item, f"{name}.").strip("\n")]
+    return "\n".join(lines) + "\n"
+
+
+def _convergence_png(done: list, variant: str) -> bytes:  # noqa: ANN001 - FrozenTrials
+    """Each trial's objective (feasible dots, infeasible crosses) and the best feasible so far."""
+    import io
+
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(8, 4.5), layout="constrained")
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
+    num = np.array([t.number for t in done])
+    val = np.array([t.user_attrs["objective"] for t in done])
+    ok = np.array([bool(t.user_attrs.get("feasible")) for t in done], dtype=bool)
+    if len(done):
+        ax.semilogy(num[ok], val[ok], "o", color="C0", ms=4, label="feasible")
+        ax.semilogy(num[~ok], val[~ok], "x", color="C3", ms=5, label="infeasible (budget or diverged)")
+        order = np.argsort(num)
+        best = np.minimum.accumulate(np.where(ok[order], val[order], np.inf))
+        ax.step(num[order], np.where(np.isfinite(best), best, np.nan), where="post", color="k", label="best feasible")
+        ax.legend(loc="upper right", fontsize=8)
+    ax.set(xlabel="trial", ylabel="mean RMS e over axes and runs (deg)", title=f"pantilt-mj tune: {variant}")
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    return buf.getvalue()

@@ -1,0 +1,66 @@
+"""``pantilt-mj tune``: a tiny study (few trials, short runs) writes its files with the contract's keys, resumes
+by adding trials, and refuses bad flags with one line, exit 2."""
+
+from __future__ import annotations
+
+import json
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from pantilt_mj.cli.app import main
+from pantilt_mj.sweep.tune import to_toml
+
+ROOT = Path(__file__).resolve().parent.parent
+PAPER = str(ROOT / "scenarios" / "paper.toml")
+KEYS = {"best_value", "best_params", "n_trials", "feasible_fraction", "torque_budget"}
+
+
+@pytest.mark.slow
+def test_a_tiny_tune_writes_its_files_and_resumes(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    out = tmp_path / "t"
+    base = ["tune", PAPER, "--variant", "no_afb", "--duration", "0.5", "--workers", "1", "--out", str(out),
+            "--no-progress"]
+    assert main([*base, "--trials", "3"]) == 0, capsys.readouterr().err
+    summary = json.loads((out / "tune.json").read_text())
+    assert set(summary) == KEYS and summary["n_trials"] == 3
+    assert (out / "study.db").is_file() and (out / "convergence.png").stat().st_size > 1000
+    assert len(summary["torque_budget"]) == 2 and all(b > 0 for b in summary["torque_budget"])
+    assert main([*base, "--trials", "3"]) == 2  # the study exists: --resume or another folder
+    assert "study.db exists (use --resume" in capsys.readouterr().err
+    assert main([*base, "--trials", "5", "--resume"]) == 0, capsys.readouterr().err
+    resumed = json.loads((out / "tune.json").read_text())
+    assert resumed["n_trials"] == 5 and resumed["torque_budget"] == summary["torque_budget"]
+    import optuna
+
+    study = optuna.load_study(study_name="tune", storage=f"sqlite:///{out / 'study.db'}")
+    assert len(study.trials) == 5  # Optuna's own tools read the study
+    if resumed["best_params"] is not None:  # the tuned variant runs with compare as is
+        assert main(["compare", str(out / "tuned.toml"), "--duration", "0.2", "--no-record", "--out",
+                     str(tmp_path / "c"), "--no-progress"]) == 0
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["--variant", "no_afb", "--trials", "0"], "--trials: must be a positive integer"),
+    (["--variant", "nope"], "--variant: 'nope' is not in"),
+    (["--variant", "no_afb", "--torque-budget", "1"], "--torque-budget: must be two positive numbers"),
+    (["--variant", "no_afb", "--sampler", "grid"], "--sampler: invalid choice"),
+    (["--variant", "no_afb", "--plant-perturbation", "1.5"], "--plant-perturbation: must be a fraction"),
+    (["--variant", "no_afb", "--workers", "2", "--scheduler", "tcp://127.0.0.1:1"], "--workers: not with"),
+    (["--variant", "no_afb", "--resume"], "--resume: no study in"),
+    ([], "the following arguments are required: --variant"),
+])
+def test_bad_flags_are_one_line_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture, argv: list[str],
+                                       needle: str) -> None:
+    assert main(["tune", PAPER, "--out", str(tmp_path / "t"), *argv]) == 2
+    err = capsys.readouterr().err
+    assert needle in err and err.count("\n") == 1, err
+    assert not (tmp_path / "t" / "tune.json").exists()
+
+
+def test_to_toml_reads_back() -> None:
+    table = {"name": "x", "simulation": {"duration": 1.5}, "variants": {"a": {"label": "é \"q\"",
+             "controller": {"kind": "pd", "Kp": [1.0, 2.0], "params": {"k": True}}}},
+             "events": [{"kind": "payload", "at": 1.0}, {"kind": "payload", "at": 2.0}]}
+    assert tomllib.loads(to_toml(table)) == table
