@@ -308,7 +308,7 @@ def tuned_scenario(tset: TuneSet, values: dict[str, object], n_trials: int) -> s
     sc = tset.scenarios[0]
     table = tomllib.loads(sc.text)
     table.pop("expect", None)
-    table["name"] = f"{sc.name}_{tset.variant}_tuned"
+    table["name"] = sc.name if sc.name.endswith("_tuned") else f"{sc.name}_tuned"  # a chain of tunes keeps one name
     for section in ("plant", "nominal"):
         if sc.path is not None and "model" in table.get(section, {}):
             table[section]["model"] = str((sc.path.parent / table[section]["model"]).resolve())
