@@ -8,7 +8,8 @@ import sys
 from pathlib import Path
 
 from ..errors import UserError
-from .common import EXIT_INTERRUPTED, POSITIVE_INT, SECONDS, SEED, _flag_type, _float_where, _load
+from .common import (EXIT_INTERRUPTED, POSITIVE_INT, SECONDS, SEED, add_command, flag_type, float_where, load,
+                     progress_flag)
 
 __all__ = ["add_parser", "run"]
 
@@ -21,19 +22,19 @@ def _per_axis(text: str) -> list[float]:
     return v
 
 
-PER_AXIS = _flag_type(_per_axis, "two positive numbers PAN,TILT (N·m)")
-FRACTION = _flag_type(_float_where(lambda v: 0 <= v < 1), "a fraction in [0, 1)")
+PER_AXIS = flag_type(_per_axis, "two positive numbers PAN,TILT (N·m)")
+FRACTION = flag_type(float_where(lambda v: 0 <= v < 1), "a fraction in [0, 1)")
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    s = subparsers.add_parser(
-        "tune", help="tune one variant's controller gains on Optuna (TPE or CMA-ES, trials on Dask)",
-        description="Tune the gains the variant's controller kind declares tunable (docs/controllers.md), "
+    s = add_command(
+        subparsers, "tune", "tune one variant's controller gains on Optuna (TPE or CMA-ES, trials on Dask)",
+        "Tune the gains the variant's controller kind declares tunable (docs/controllers.md), "
         "log-uniform in their ranges, to minimise the mean RMS e over both axes and the tuning set (each "
         "SCENARIO at --seeds seeds), subject to RMS tau and chatter_tau within budgets per axis; diverged "
         "trials are infeasible. The study is DIR/study.db (SQLite, readable with Optuna); writes "
         "DIR/tuned.toml (the scenario with the best gains as variant V_tuned), DIR/tune.json and "
-        "DIR/convergence.png (docs/contest.md).")
+        "DIR/convergence.png (docs/contest.md).", run)
     s.add_argument("scenario", nargs="+", metavar="SCENARIO",
                    help="scenario TOML file(s) or shipped name(s): the tuning set (each must have the variant)")
     s.add_argument("--variant", required=True, metavar="V", help="the variant whose controller is tuned")
@@ -57,9 +58,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     s.add_argument("--scheduler", metavar="ADDRESS", help="submit to a running Dask scheduler, tcp://HOST:PORT")
     s.add_argument("--out", metavar="DIR", help="study folder (default runs/tune/<scenario>_<variant>)")
     s.add_argument("--resume", action="store_true", help="add trials to the study in DIR up to --trials")
-    s.add_argument("--no-progress", action="store_true",
-                   help="no progress bar (it is off anyway when stderr is not a terminal)")
-    s.set_defaults(func=run)
+    progress_flag(s)
     return s
 
 
@@ -68,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
 
     if args.workers is not None and args.scheduler:
         raise UserError("--workers: not with --scheduler (the running cluster has its own workers)")
-    scenarios = [_load(a) for a in args.scenario]
+    scenarios = [load(a) for a in args.scenario]
     for sc in scenarios:
         if args.variant not in sc.variants:
             raise UserError(f"--variant: {args.variant!r} is not in {sc.path} (has {', '.join(sc.variants)})")
