@@ -15,7 +15,7 @@ import math
 import numba
 import numpy as np
 
-from pantilt_mj.control import ControllerContext
+from pantilt_mj.control import ControllerContext, Tunable
 
 
 @numba.njit(cache=True)
@@ -30,6 +30,8 @@ class PD:
     """PD + gravity compensation; ``params``: Kp (N·m/rad) and Kd (N·m·s/rad), one entry per joint."""
 
     reads_acceleration = False
+    # what `pantilt-mj tune` may set (keys of [controller.params]), log-uniform over these ranges
+    tunable = (Tunable("Kp", (142.0, 32.2), (14200.0, 3220.0)), Tunable("Kd", (7.1, 2.3), (710.0, 230.0)))
 
     def __init__(self, ctx: ControllerContext) -> None:
         p = ctx.params

@@ -64,3 +64,11 @@ def test_to_toml_reads_back() -> None:
              "controller": {"kind": "pd", "Kp": [1.0, 2.0], "params": {"k": True}}}},
              "events": [{"kind": "payload", "at": 1.0}, {"kind": "payload", "at": 2.0}]}
     assert tomllib.loads(to_toml(table)) == table
+
+
+def test_a_users_controller_declares_its_tunable_keys() -> None:
+    from pantilt_mj.control import tunables
+
+    space = tunables("custom_controller:PD", ROOT / "examples")
+    assert [t.key for t in space] == ["params.Kp", "params.Kd"]
+    assert space[0].names() == ["params.Kp.pan", "params.Kp.tilt"]
