@@ -35,6 +35,7 @@ COMMANDS = (
     "gains",
     "validate",
     "sweep",  # sweep, sweep-report
+    "leaderboard",
     "linear",
     "estimators",
 )

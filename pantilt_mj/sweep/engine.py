@@ -43,7 +43,7 @@ from ..plant.model import JOINTS
 from .spec import Sweep
 from .store import METRICS, Store
 
-__all__ = ["run_task", "metric_row", "execute", "Executed", "WINDOW_PER_THREAD"]
+__all__ = ["run_task", "metric_row", "execute", "execute_all", "Executed", "WINDOW_PER_THREAD"]
 
 WINDOW_PER_THREAD = 4  # tasks in flight per worker thread: enough to keep workers busy between results
 _RUN_LOCK = threading.Lock()  # mjcb_control is process-global: one run per process at a time
@@ -231,47 +231,57 @@ def execute(sweep: Sweep, store: Store, workers: int | None = None, scheduler: s
             progress: bool = True) -> Executed:
     """Run every task missing from ``store``. KeyboardInterrupt propagates after the rows already
     received are flushed to the store."""
+    return execute_all([(sweep, store)], workers, scheduler, progress)
+
+
+def execute_all(jobs: list[tuple[Sweep, Store]], workers: int | None = None, scheduler: str | None = None,
+                progress: bool = True) -> Executed:
+    """:func:`execute` for several sweeps on one cluster (the leaderboard's scenarios): every job's missing
+    tasks in turn, each row into its own job's store."""
     from distributed import as_completed
 
     t0 = time.perf_counter()
-    total = len(sweep.points) * len(sweep.variants)
-    todo = _tasks(sweep, store)
+    total = sum(len(sw.points) * len(sw.variants) for sw, _ in jobs)
+    todo = ((st, task) for sw, st in jobs for task in _tasks(sw, st))
     first = next(todo, None)
     stats = Executed()
     if first is None:
         return stats
-    bar = _progress(total, len(store.done), progress and sys.stderr.isatty())
+    bar = _progress(total, sum(len(st.done) for _, st in jobs), progress and sys.stderr.isatty())
     cl = _Cluster(workers, scheduler)
     stats.cluster_s = time.perf_counter() - t0
     try:
         stats.threads = cl.threads()
         window = WINDOW_PER_THREAD * stats.threads
-        pending: dict[str, dict] = {}
+        pending: dict[str, tuple[Store, dict]] = {}
 
-        def submit(task: dict):  # noqa: ANN202
+        def submit(job: tuple[Store, dict]):  # noqa: ANN202
+            task = job[1]
             key = f"pantilt-{task['point']}-{task['variant']}-{task['seed']}-{os.urandom(4).hex()}"
-            pending[key] = task
+            pending[key] = job
             return cl.client.submit(run_task, task, key=key, pure=False)
 
         ac = as_completed([submit(first)])
         for _ in range(window - 1):
-            task = next(todo, None)
-            if task is None:
+            job = next(todo, None)
+            if job is None:
                 break
-            ac.add(submit(task))
+            ac.add(submit(job))
         for fut in ac:
-            store.add(_row_of(fut, pending.pop(fut.key)))
+            st, task = pending.pop(fut.key)
+            st.add(_row_of(fut, task))
             stats.runs += 1
             stats.wall_s = time.perf_counter() - t0
             if bar is not None:
                 bar.update(1)
-            task = next(todo, None)
-            if task is not None:
-                ac.add(submit(task))
+            job = next(todo, None)
+            if job is not None:
+                ac.add(submit(job))
     finally:
         if bar is not None:
             bar.close()
-        store.flush()
+        for _, st in jobs:
+            st.flush()
         try:
             cl.close()
         except Exception:  # noqa: BLE001 - shutting down after Ctrl-C; the rows are stored

@@ -37,7 +37,7 @@ from .spec import key_unit
 from .store import read_manifest, read_rows
 
 __all__ = ["CRITERIA", "compute_report", "format_report", "format_markdown", "print_report", "plot_report",
-           "metric_label", "comparisons"]
+           "metric_label", "comparisons", "PairedRows", "log_ticks"]
 
 CRITERIA = ("worst_e_deg", "rms_e_deg", "rms_tau")
 _CRITERION = {"worst_e_deg": ("worst |e|", "°"), "rms_e_deg": ("RMS e", "°"), "rms_tau": ("RMS τ", "N·m")}
@@ -77,7 +77,7 @@ def comparisons(variants: list[str], baseline: str, pairs: list[tuple[str, str]]
     return out
 
 
-class _Rows:
+class PairedRows:
     """The store's rows, indexed by (point, seed) and variant."""
 
     def __init__(self, root: Path, manifest: dict) -> None:
@@ -115,7 +115,7 @@ class _Rows:
         return ia, ib, cls
 
 
-def _cell(rows: _Rows, pair: tuple[np.ndarray, np.ndarray, np.ndarray], metric: str,
+def _cell(rows: PairedRows, pair: tuple[np.ndarray, np.ndarray, np.ndarray], metric: str,
           sel: np.ndarray | None = None) -> tuple[dict, np.ndarray]:
     """One comparison cell over the keys ``sel`` (default all): the statistics and the used log-ratios."""
     ia, ib, cls = pair
@@ -179,7 +179,7 @@ def compute_report(root: Path, baseline: str | None = None, pairs: list[tuple[st
     """The report of the store at ``root`` (see the module docstring); also what report.json holds.
     ``baseline``: default the sweep's; ``pairs``: more (A, B) comparisons."""
     manifest = read_manifest(root)
-    rows = _Rows(root, manifest)
+    rows = PairedRows(root, manifest)
     variants = manifest["variants"]
     baseline = manifest["baseline"] if baseline is None else baseline
     comps = comparisons(variants, baseline, pairs or [])
@@ -351,7 +351,7 @@ def _savefig(fig, path: Path) -> None:  # noqa: ANN001 - matplotlib Figure
     atomic_write_bytes(path, buf.getvalue())
 
 
-def _log_ticks(axis, lo: float, hi: float) -> None:  # noqa: ANN001 - a matplotlib Axis
+def log_ticks(axis, lo: float, hi: float) -> None:  # noqa: ANN001 - a matplotlib Axis
     """Readable ticks on a log axis spanning [lo, hi]: 1-2-5 labels over a wide span, a few evenly spaced
     round values over a narrow one (a ratio of 0.98-1.05), as plain numbers; minor ticks unlabelled."""
     from matplotlib.ticker import FixedLocator, FuncFormatter, LogLocator, MaxNLocator, NullFormatter, NullLocator
@@ -386,7 +386,7 @@ def plot_report(rep: dict, root: Path) -> list[Path]:
 
     out = []
     labels = rep["axis_labels"]
-    rows = _Rows(root, read_manifest(root))
+    rows = PairedRows(root, read_manifest(root))
     for a, per in rep["sensitivity"].items():
         for b, keys in per.items():
             for k in keys:
@@ -423,7 +423,7 @@ def _ratio_plot(plt, rep: dict, a: str, b: str, k: str, per: dict, xlabel: str, 
     axp.axhline(1.0, color="grey", linestyle="--", linewidth=1)
     axp.set_yscale("log")
     axp.margins(x=0.1, y=0.08)
-    _log_ticks(axp.yaxis, *axp.get_ylim())
+    log_ticks(axp.yaxis, *axp.get_ylim())
     if numeric and min(pos) > 0 and max(pos) / min(pos) >= 10:
         axp.set_xscale("log")
         axp.set_xticks(pos, [f"{x:g}" for x in xs])
@@ -447,7 +447,7 @@ def _ratio_plot(plt, rep: dict, a: str, b: str, k: str, per: dict, xlabel: str, 
     return path
 
 
-def _heatmap(plt, rep: dict, rows: _Rows, a: str, b: str, k1: str, k2: str, root: Path) -> Path:  # noqa: ANN001
+def _heatmap(plt, rep: dict, rows: PairedRows, a: str, b: str, k1: str, k2: str, root: Path) -> Path:  # noqa: ANN001
     """A per-axis grid of the RMS-e ratio over (k1, k2), computed from the rows per cell."""
     from matplotlib.colors import LogNorm
     from matplotlib.ticker import NullLocator
