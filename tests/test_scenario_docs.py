@@ -12,6 +12,7 @@ from pydantic import BaseModel, Field
 from pydantic_core import PydanticUndefined
 
 from pantilt_mj.control.hybrid import LawConfig
+from pantilt_mj.plant.model import load_model
 from pantilt_mj.scenario import schema
 from pantilt_mj.scenario.docs import render
 from pantilt_mj.scenario.schema import Scenario, format_default
@@ -84,11 +85,15 @@ _DOCUMENTED = re.compile(r"(?:\(|; )default (?P<value>[^;:)]+)")
 _LITERAL = re.compile(r"[\w.+-]+(, [\w.+-]+)*")  # a value ("20, 14", "true", "0.01"), not a rule ("Kd·Gamma1")
 
 
-def _default_mismatches(section: type[BaseModel], config: type | None) -> list[str]:
+def _default_mismatches(section: type[BaseModel], config: type | dict | None) -> list[str]:
     """Each key of ``section`` whose documented literal default is not its default in the code: the dataclass
-    ``config``'s field of the same name when it has one (the key is None in the schema: the config decides),
-    else the schema's own default. A ``config`` field the section has with a value default must be documented."""
-    defaults = {} if config is None else {f.name: f.default for f in dataclasses.fields(config)}
+    ``config``'s field of the same name when it has one (the key is None in the schema: the config decides;
+    ``config`` may also be a dict of defaults), else the schema's own default. A ``config`` field the section
+    has with a value default must be documented."""
+    if config is None or isinstance(config, dict):
+        defaults = dict(config or {})
+    else:
+        defaults = {f.name: f.default for f in dataclasses.fields(config)}
     bad = []
     for name, f in section.model_fields.items():
         m = _DOCUMENTED.search(f.description or "")
@@ -105,7 +110,14 @@ def _default_mismatches(section: type[BaseModel], config: type | None) -> list[s
     return bad
 
 
-SECTIONS = [(schema.Simulation, None), (schema.Plant, None), (schema.Encoder, EncoderConfig),
+def _shipped_model() -> dict[str, object]:
+    """The [plant] solver keys' defaults: the shipped MJCF's values (models/README.md)."""
+    m = load_model(None)
+    return {"timestep": m.opt.timestep, "noslip_iterations": m.opt.noslip_iterations,
+            "solreffriction": tuple(m.dof_solref[0]), "solimpfriction": tuple(m.dof_solimp[0])}
+
+
+SECTIONS = [(schema.Simulation, None), (schema.Plant, _shipped_model()), (schema.Encoder, EncoderConfig),
             (schema.Observer, ObserverConfig), (schema.Controller, LawConfig), (schema.Compare, None)]
 
 

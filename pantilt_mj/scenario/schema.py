@@ -90,9 +90,9 @@ class Plant(_Section):
     q0: list[float] | None = Field(None, min_length=2, max_length=2, description="initial joint angles, rad; default q_d(0)")
     timestep: float | None = Field(None, gt=0, description="physics step, s (default 0.0005); the control period must be a whole number of steps")
     solreffriction: list[float] | None = Field(
-        None, min_length=2, max_length=2, description="dry-friction constraint [time constant s, damping ratio], every joint (default 0.001 1; MuJoCo raises the time constant to at least 2 × timestep)")
+        None, min_length=2, max_length=2, description="dry-friction constraint [time constant s, damping ratio], every joint (default 0.001, 1; MuJoCo raises the time constant to at least 2 × timestep)")
     solimpfriction: list[float] | None = Field(
-        None, min_length=3, max_length=5, description="dry-friction impedance, MuJoCo's solimp [dmin, dmax, width, midpoint, power] of the friction constraint, every joint: 0 < dmin, dmax < 1, width > 0, dimensionless (default 0.99 0.999 0.001 0.5 2)")
+        None, min_length=3, max_length=5, description="dry-friction impedance, MuJoCo's solimp [dmin, dmax, width, midpoint, power] of the friction constraint, every joint: 0 < dmin, dmax < 1, width > 0, dimensionless (default 0.99, 0.999, 0.001, 0.5, 2)")
     noslip_iterations: int | None = Field(None, ge=0, description="MuJoCo's noslip post-solver iterations on the friction constraints (default 0: off)")
     stiffness: PerJoint | None = Field(
         None, description="drive stiffness k between rotor and link, N·m/rad, > 0, per joint (a two-mass joint; default none: rigid)")
