@@ -16,7 +16,8 @@ from .common import (EXIT_CHECK, EXIT_DIVERGED, EXIT_INTERRUPTED, SCENARIO_HELP,
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
-    s = add_command(subparsers, "compare", "run every variant and print Tables 1-2 (several scenarios: the robustness table)",
+    s = add_command(subparsers, "compare",
+                    "run every variant and print Tables 1-2 (several scenarios: the robustness table)",
                     "Run every variant of each scenario; print the paper's Tables 1-2 with our figures and ratios; "
                     "write OUT/<scenario>/compare.json, compare.rrd and <variant>/metrics.json. Several scenarios "
                     "also give the robustness table, OUT/robustness.csv and .json.", run)

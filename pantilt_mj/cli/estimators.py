@@ -13,7 +13,8 @@ from .common import NON_NEGATIVE, POSITIVE_INT, SEED, add_command, flag_type, fl
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
     s = add_command(subparsers, "estimators", "CHGO against finite differences on the eq (42) trajectory",
                     "Drive the encoder and each velocity/acceleration estimator (the cascaded high-gain observer, "
-                    "finite differences) with the true eq (42) trajectory, no plant; report their errors and lags.", run)
+                    "finite differences) with the true eq (42) trajectory, no plant; report their errors and lags.",
+                    run)
     # the encoder's and the report's own defaults, never restated here
     enc = EncoderConfig()
     report = {k: p.default for k, p in inspect.signature(estimator_report).parameters.items()}
@@ -25,7 +26,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     s.add_argument("--duration", type=flag_type(float_where(lambda v: v > skip), f"a number of seconds above {skip:g}"),
                    default=report["duration"], metavar="S",
                    help=f"length, s (default %(default)g; the report's window starts at {skip:g} s)")
-    s.add_argument("--seed", type=SEED, default=report["seed"], metavar="N", help="encoder noise seed (default %(default)s)")
+    s.add_argument("--seed", type=SEED, default=report["seed"], metavar="N",
+                   help="encoder noise seed (default %(default)s)")
 
 
 def run(args: argparse.Namespace) -> int:

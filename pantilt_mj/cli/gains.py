@@ -9,7 +9,8 @@ from .common import SCENARIO_HELP, add_command, load
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
     s = add_command(subparsers, "gains", "check the sufficient condition (33)",
-                    "Check the paper's sufficient stability condition (33) for each variant's gains, term by term.", run)
+                    "Check the paper's sufficient stability condition (33) for each variant's gains, term by term.",
+                    run)
     s.add_argument("scenario", metavar="SCENARIO", help=SCENARIO_HELP)
 
 

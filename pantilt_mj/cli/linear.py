@@ -10,7 +10,8 @@ from .common import NON_NEGATIVE_INT, SCENARIO_HELP, SECONDS, add_command, load,
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
-    s = add_command(subparsers, "linear", "the closed loop linearised per axis: critical J^, learning gain, sensitivity",
+    s = add_command(subparsers, "linear",
+                    "the closed loop linearised per axis: critical J^, learning gain, sensitivity",
                     "Linearise the closed loop per axis at the control rate, discretised like the code (plant inertia "
                     "at the trajectory's mean pose, viscous friction, the observer, the law's gains; dry friction and "
                     "adaptation left out). Report the poles as J^ varies, the critical J^, the learning memory's gain "

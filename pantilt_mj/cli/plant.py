@@ -22,7 +22,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                     "solve_ivp with events), and report position, velocity and stop-time differences, a stick test's "
                     "creep and each setting's loop speed (models/README.md). Prints; writes nothing.", run)
     s.add_argument("scenario", metavar="SCENARIO", help=SCENARIO_HELP)
-    s.add_argument("--variant", metavar="V", help="variant whose torque is replayed (default afb_desired, else the first)")
+    s.add_argument("--variant", metavar="V",
+                   help="variant whose torque is replayed (default afb_desired, else the first)")
     s.add_argument("--json", action="store_true", help="print everything (per window, per stop) as JSON")
     s.add_argument("--duration", type=SECONDS, metavar="S", help="override the run length, s")
     s.add_argument("--speed-seconds", type=NON_NEGATIVE, default=5.0, metavar="S",

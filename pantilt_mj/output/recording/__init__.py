@@ -2,10 +2,10 @@
 
 By job: ``geometry`` (the MJCF's geoms and body poses as Rerun 3D), ``blueprint`` (the panels and the
 default layout), ``writer`` (:class:`Recorder`, :func:`write_recording`) and ``viewer`` (checking a file,
-the viewer, the headless viewer and screenshots). This package is the only place that knows Rerun (rerun-sdk 0.41). It is a pure I/O
-adapter: it reads a :class:`~pantilt_mj.sim.record.Record` (one row per control tick, SI
-units) and writes an ``.rrd`` file; it computes nothing the controller or the metrics
-need. See ``docs/recording.md`` for the entity paths and the blueprint.
+the viewer, the headless viewer and screenshots). This package is the only place that knows Rerun
+(rerun-sdk 0.41). It is a pure I/O adapter: it reads a :class:`~pantilt_mj.sim.record.Record` (one
+row per control tick, SI units) and writes an ``.rrd`` file; it computes nothing the controller or
+the metrics need. See ``docs/recording.md`` for the entity paths and the blueprint.
 
 What goes into a recording, per *root* (``run``, or one root per variant in a compare):
 
