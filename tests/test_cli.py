@@ -105,3 +105,20 @@ def test_gains_and_plant_commands(capsys):
 def test_estimators_command(capsys):
     assert main(["estimators", "--duration", "5"]) == 0
     assert "CHGO" in capsys.readouterr().out
+
+
+def test_every_command_module_is_registered_and_small():
+    """cli/: each module besides app, common and the package files is a command in app.COMMANDS, with
+    add_parser(subparsers) and run(args), and no module is over 400 lines (cli/__init__.py: adding a command)."""
+    import importlib
+
+    from pantilt_mj.cli.app import COMMANDS
+
+    cli = ROOT / "pantilt_mj" / "cli"
+    modules = sorted(p.stem for p in cli.glob("*.py") if p.stem not in ("__init__", "__main__", "app", "common"))
+    assert sorted(COMMANDS) == modules
+    for name in COMMANDS:
+        m = importlib.import_module(f"pantilt_mj.cli.{name}")
+        assert callable(m.add_parser) and callable(m.run), name
+    long = {p.name: n for p in cli.glob("*.py") if (n := len(p.read_text(encoding="utf-8").splitlines())) > 400}
+    assert not long, long

@@ -12,7 +12,8 @@ A new command is a module ``pantilt_mj/cli/<command>.py`` with::
     def add_parser(subparsers) -> None:   # common.add_command(subparsers, name, summary, description, run)
     def run(args) -> int:                 # the exit code
 
-and one line in ``app.COMMANDS`` (its module name). Bad input raises :class:`pantilt_mj.errors.UserError`
+and one line in ``app.COMMANDS`` (its module name); tests/test_cli.py fails on a module of cli/ that is not
+registered (what several commands share goes in ``common.py``) and on one over 400 lines. Bad input raises :class:`pantilt_mj.errors.UserError`
 with a message naming the flag or field and why; ``main`` prints it as one ``error: ...`` line, exit 2.
 """
 
