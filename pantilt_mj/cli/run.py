@@ -7,7 +7,7 @@ import sys
 
 from ..output.files import Outputs
 from .common import (EXIT_INTERRUPTED, SCENARIO_HELP, add_command, check_viewer_flags, declare_recording,
-                     engine_override, exit_for, load, log_run, log_to, out_top, preflight, print_status, recorder,
+                     engine_override, exit_for, load, lock, log_run, log_to, out_top, preflight, print_status, recorder,
                      run_flags, wrote)
 
 
@@ -30,11 +30,12 @@ def run(args: argparse.Namespace) -> int:
     sc = engine_override(load(args.scenario), args)
     variant = sc.pick_variant(args.variant)
     check_viewer_flags(args)
-    preflight(sc, [variant], args)
     out = out_top(args) / sc.name / variant
-    outputs = Outputs(force=args.force)
+    lock(args, out.parent, "run folder")
+    outputs = Outputs(force=args.force, root=out_top(args))
     outputs.add(out / "metrics.json")
     declare_recording(outputs, out / "run.rrd", args.no_record)
+    preflight(sc, [variant], args)  # builds the controller: a user's module is imported only now
     with outputs:
         rec = recorder(args, sc, outputs, out / "run.rrd", ["run"], variant)
         try:

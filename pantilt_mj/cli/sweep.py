@@ -7,7 +7,17 @@ import sys
 from pathlib import Path
 
 from ..errors import UserError
-from .common import EXIT_INTERRUPTED, POSITIVE_INT, add_command, progress_flag
+from .common import EXIT_INTERRUPTED, POSITIVE_INT, add_command, flag_type, lock, progress_flag
+
+
+def _pair(text: str) -> tuple[str, str]:
+    a, sep, b = text.partition(":")
+    if not (sep and a and b) or ":" in b:
+        raise ValueError
+    return a, b
+
+
+PAIR = flag_type(_pair, "A:B, two variant names")
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -15,18 +25,24 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                     "Run every (point, variant, seed) of a sweep file on a Dask cluster (a LocalCluster on the "
                     "loopback interface by default), store the rows in DIR (a Parquet dataset), and print the "
                     "paired statistics of each variant against the baseline (docs/sweeps.md).", run)
-    s.add_argument("sweep", metavar="SWEEP", help="sweep TOML file")
+    s.add_argument("sweep", metavar="SWEEP", help="sweep TOML file, or the name of a shipped one (seeds, observer)")
     s.add_argument("--out", metavar="DIR", help="store folder (default runs/sweeps/<sweep file stem>)")
     s.add_argument("--workers", type=POSITIVE_INT, metavar="N",
                    help="local worker processes, one run each at a time (default: one per core)")
     s.add_argument("--scheduler", metavar="ADDRESS", help="submit to a running Dask scheduler, tcp://HOST:PORT")
+    s.add_argument("--dashboard", action="store_true",
+                   help="serve the local cluster's Dask dashboard on a loopback port (printed; off by default)")
     s.add_argument("--resume", action="store_true", help="run only the rows the store is missing")
     s.add_argument("--force", action="store_true", help="replace the store (only once the new sweep is complete)")
     progress_flag(s)
 
-    s = add_command(subparsers, "sweep-report", "statistics, report.json/.csv and pictures of a sweep store",
-                    "Print the paired statistics of a sweep store and write DIR/report.json, report.csv and PNGs.", run)
+    s = add_command(subparsers, "sweep-report", "statistics, verdicts, report.json/.csv/.md and pictures of a store",
+                    "Print the paired statistics and verdicts of a sweep store and write DIR/report.json, report.csv, "
+                    "report.md and PNGs (docs/sweeps.md).", run)
     s.add_argument("dir", metavar="DIR", help="a store written by sweep")
+    s.add_argument("--baseline", metavar="V", help="the variant every other one is compared with (default the sweep's)")
+    s.add_argument("--pair", type=PAIR, action="append", default=[], metavar="A:B",
+                   help="also compare variant A with B (repeatable)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -34,17 +50,20 @@ def run(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
+    from ..library import resolve_sweep
     from ..sweep.engine import execute
     from ..sweep.spec import load_sweep
     from ..sweep.store import open_store
 
     if args.workers is not None and args.scheduler:
         raise UserError("--workers: not with --scheduler (the running cluster has its own workers)")
-    sweep = load_sweep(args.sweep)  # every point validated before anything runs
+    sweep = load_sweep(resolve_sweep(args.sweep))  # every point validated before anything runs
     out = Path(args.out) if args.out else Path("runs") / "sweeps" / Path(args.sweep).stem
+    lock(args, out, "sweep store")
     store = open_store(out, sweep, resume=args.resume, force=args.force)
     try:
-        execute(sweep, store, workers=args.workers, scheduler=args.scheduler, progress=not args.no_progress)
+        execute(sweep, store, workers=args.workers, scheduler=args.scheduler, progress=not args.no_progress,
+                dashboard=args.dashboard)
     except UserError:
         store.discard_if_empty()  # e.g. no scheduler at --scheduler: leave no empty store behind
         raise
@@ -53,6 +72,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         print(f"interrupted: {len(store.done)} of {store.manifest['rows_expected']} rows kept in {where} "
               f"(--resume{' --force' if where != out else ''} continues)", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except Exception:  # a bug in the sweep's own code: main prints its traceback; the rows received are stored
+        print(f"{len(store.done)} of {store.manifest['rows_expected']} rows kept in {store.root}", file=sys.stderr)
+        raise
     from ..sweep.report import print_report
 
     print_report(store.close())
@@ -62,6 +84,6 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 def cmd_sweep_report(args: argparse.Namespace) -> int:
     from ..sweep.report import print_report
 
-    print_report(Path(args.dir))
+    print_report(Path(args.dir), args.baseline, args.pair)
     return 0
 
