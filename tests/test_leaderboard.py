@@ -12,7 +12,8 @@ import pytest
 
 from pantilt_mj.cli.app import main
 from pantilt_mj.library import resolve_scenario
-from pantilt_mj.sweep.leaderboard import FAILED_RATIO, WEIGHTS, Board, prepare, score, tuned_tables, variant_table
+from pantilt_mj.sweep.leaderboard import (FAILED_RATIO, WEIGHTS, Board, prepare, score, tuned_tables, variant_name,
+                                          variant_table)
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -82,6 +83,7 @@ def test_every_controller_is_the_same_variant_in_every_scenario(tmp_path: Path) 
         assert sweep.base.controller_for("pd").kind == "pd" and sweep.base.variants["afb"].afb is True
         assert not sweep.base.expect.model_fields_set  # the scenario's own expectations are dropped
     assert variant_table("mypkg.ctl:Mine", {}) == {"label": "mypkg.ctl:Mine", "controller": {"kind": "mypkg.ctl:Mine"}}
+    assert variant_name("mypkg.ctl:Mine") == "mypkg.ctl-Mine" and variant_name("afb_desired") == "afb_desired"
 
 
 def test_tuned_gains_replace_a_controllers_table(tmp_path: Path) -> None:

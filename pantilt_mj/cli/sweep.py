@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from ..errors import UserError
-from .common import EXIT_INTERRUPTED, POSITIVE_INT, add_command, flag_type, progress_flag
+from .common import EXIT_INTERRUPTED, POSITIVE_INT, add_command, flag_type, lock, progress_flag
 
 
 def _pair(text: str) -> tuple[str, str]:
@@ -30,6 +30,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     s.add_argument("--workers", type=POSITIVE_INT, metavar="N",
                    help="local worker processes, one run each at a time (default: one per core)")
     s.add_argument("--scheduler", metavar="ADDRESS", help="submit to a running Dask scheduler, tcp://HOST:PORT")
+    s.add_argument("--dashboard", action="store_true",
+                   help="serve the local cluster's Dask dashboard on a loopback port (printed; off by default)")
     s.add_argument("--resume", action="store_true", help="run only the rows the store is missing")
     s.add_argument("--force", action="store_true", help="replace the store (only once the new sweep is complete)")
     progress_flag(s)
@@ -57,9 +59,11 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         raise UserError("--workers: not with --scheduler (the running cluster has its own workers)")
     sweep = load_sweep(resolve_sweep(args.sweep))  # every point validated before anything runs
     out = Path(args.out) if args.out else Path("runs") / "sweeps" / Path(args.sweep).stem
+    lock(args, out, "sweep store")
     store = open_store(out, sweep, resume=args.resume, force=args.force)
     try:
-        execute(sweep, store, workers=args.workers, scheduler=args.scheduler, progress=not args.no_progress)
+        execute(sweep, store, workers=args.workers, scheduler=args.scheduler, progress=not args.no_progress,
+                dashboard=args.dashboard)
     except UserError:
         store.discard_if_empty()  # e.g. no scheduler at --scheduler: leave no empty store behind
         raise

@@ -22,6 +22,7 @@ from pydantic import AliasChoices, BaseModel, ConfigDict, Field, ValidationError
 
 from ..control.hybrid import LawConfig
 from ..errors import ScenarioError, UserError
+from ..names import NAME_RULE, name_problem, shown
 from ..sensing.encoder import EncoderConfig
 from ..sensing.observer import ObserverConfig
 from ..sim.events import EVENT_KINDS, Event, timeline_problem
@@ -74,6 +75,13 @@ class Simulation(_Section):
         "compiled", description="how the control tick runs: compiled (numba callback, no Python per physics step) "
         "or python (the reference engine; same record to the bit); --engine overrides it (docs/engine.md)")
 
+    @model_validator(mode="after")
+    def _one_tick(self) -> "Simulation":
+        if self.duration * self.control_rate < 1:
+            raise ValueError(f"@duration: shorter than one control tick ({1 / self.control_rate:g} s), "
+                             f"got {self.duration:g}")
+        return self
+
 
 class Plant(_Section):
     """The MJCF plant and parameter overrides (models/README.md lists the defaults)."""
@@ -90,9 +98,9 @@ class Plant(_Section):
     q0: list[float] | None = Field(None, min_length=2, max_length=2, description="initial joint angles, rad; default q_d(0)")
     timestep: float | None = Field(None, gt=0, description="physics step, s (default 0.0005); the control period must be a whole number of steps")
     solreffriction: list[float] | None = Field(
-        None, min_length=2, max_length=2, description="dry-friction constraint [time constant s, damping ratio], every joint (default 0.001 1; MuJoCo raises the time constant to at least 2 × timestep)")
+        None, min_length=2, max_length=2, description="dry-friction constraint [time constant s, damping ratio], every joint (default 0.001, 1; MuJoCo raises the time constant to at least 2 × timestep)")
     solimpfriction: list[float] | None = Field(
-        None, min_length=3, max_length=5, description="dry-friction impedance, MuJoCo's solimp [dmin, dmax, width, midpoint, power] of the friction constraint, every joint: 0 < dmin, dmax < 1, width > 0, dimensionless (default 0.99 0.999 0.001 0.5 2)")
+        None, min_length=3, max_length=5, description="dry-friction impedance, MuJoCo's solimp [dmin, dmax, width, midpoint, power] of the friction constraint, every joint: 0 < dmin, dmax < 1, width > 0, dimensionless (default 0.99, 0.999, 0.001, 0.5, 2)")
     noslip_iterations: int | None = Field(None, ge=0, description="MuJoCo's noslip post-solver iterations on the friction constraints (default 0: off)")
     stiffness: PerJoint | None = Field(
         None, description="drive stiffness k between rotor and link, N·m/rad, > 0, per joint (a two-mass joint; default none: rigid)")
@@ -326,7 +334,8 @@ def _default_variants() -> dict[str, Variant]:
 class Scenario(_Section):
     """A whole scenario file."""
 
-    name: str = Field("", description="short name; default the file's stem")
+    name: str = Field("", description=f"short name, the results' folder OUT/<name>/: {NAME_RULE}; default the "
+                      "file's stem")
     description: str = Field("", description="what the experiment asks")
     simulation: Simulation = Field(default_factory=Simulation)
     plant: Plant = Field(default_factory=Plant)
@@ -345,6 +354,23 @@ class Scenario(_Section):
 
     path: Path | None = Field(None, exclude=True, description="(set by the loader)")
     text: str = Field("", exclude=True, description="(set by the loader)")
+
+    @field_validator("name")
+    @classmethod
+    def _name(cls, v: str) -> str:
+        problem = name_problem(v) if v else ""
+        if problem:
+            raise ValueError(problem)
+        return v
+
+    @field_validator("variants")
+    @classmethod
+    def _variant_names(cls, v: dict[str, Variant]) -> dict[str, Variant]:
+        for name in v:
+            problem = name_problem(name)
+            if problem:
+                raise ValueError(f"variant name {shown(name)} {problem}")
+        return v
 
     def model_path(self) -> Path | None:
         if self.plant.model is None:
@@ -532,6 +558,10 @@ def scenario_from_dict(raw: dict, path: Path, text: str = "") -> Scenario:
         raise ScenarioError(f"{path}: {_format(exc)}") from None
     sc.path, sc.text = path, text
     if not sc.name:
+        problem = name_problem(path.stem)
+        if problem:
+            raise ScenarioError(f"{path}: name: the default, the file's stem {shown(path.stem)}, {problem}; "
+                                "set name = \"...\"")
         sc.name = path.stem
     if isinstance(sc.expect.status, dict):
         for name in sc.expect.status:

@@ -50,7 +50,7 @@ from .report import PairedRows, log_ticks
 from .spec import Sweep, load_sweep
 from .store import Store, open_store
 
-__all__ = ["WEIGHTS", "FAILED_RATIO", "PAPER_VARIANTS", "DEFAULT_CONTROLLERS", "Board", "variant_table",
+__all__ = ["WEIGHTS", "FAILED_RATIO", "PAPER_VARIANTS", "DEFAULT_CONTROLLERS", "Board", "variant_name", "variant_table",
            "tuned_tables", "prepare", "score", "write_board"]
 
 PLANT_PERTURBATION = 0.10
@@ -64,6 +64,12 @@ PAPER_VARIANTS: dict[str, dict] = {
 }
 DEFAULT_CONTROLLERS = ("afb", "no_afb", "afb_desired", *(k for k in KINDS if k != "hybrid"))
 _DROPPED = ("variants", "expect", "compare", "attribution")
+
+
+def variant_name(controller: str) -> str:
+    """The controller's variant name in the generated files and stores (``pkg.mod:Name`` → ``pkg.mod-Name``:
+    a variant name is letters, digits, ``_``, ``-`` and ``.``)."""
+    return re.sub(r"[^A-Za-z0-9_.-]", "-", controller)
 
 
 def variant_table(name: str, tuned: dict[str, dict]) -> dict:
@@ -126,7 +132,7 @@ def _scenario_table(path: Path, board: Board) -> dict:
     model = raw.get("plant", {}).get("model")
     if model is not None:  # the generated file lives elsewhere: the model stays the scenario's
         raw["plant"]["model"] = str((path.parent / model).resolve())
-    raw["variants"] = {c: variant_table(c, board.tuned) for c in board.controllers}
+    raw["variants"] = {variant_name(c): variant_table(c, board.tuned) for c in board.controllers}
     return raw
 
 
@@ -146,7 +152,8 @@ def prepare(board: Board, out: Path, force: bool) -> list[tuple[Sweep, Store]]:
         atomic_write_bytes(scen, (f"# {path}: variants replaced by the leaderboard's controllers\n"
                                   + tomli_w.dumps(_scenario_table(path, board))).encode())
         spec: dict[str, object] = {"base": f"../scenarios/{name}.toml", "description": f"leaderboard: {name}",
-                                   "variants": board.controllers, "baseline": board.reference,
+                                   "variants": [variant_name(c) for c in board.controllers],
+                                   "baseline": variant_name(board.reference),
                                    "seeds": board.seeds, "plant_perturbation": board.plant_perturbation}
         if board.duration is not None:
             spec["axes"] = [{"key": "simulation.duration", "values": [board.duration]}]
@@ -210,7 +217,7 @@ def score(board: Board, jobs: list[tuple[Sweep, Store]]) -> dict:
         per_scenario[name] = {}
         at = {s: i for i, s in enumerate(seeds)}
         for c in board.controllers:
-            comp, info = _composite(rows, c, ref)
+            comp, info = _composite(rows, variant_name(c), variant_name(ref))
             for (p, s), x in zip(rows.keys, comp):
                 overall_l[c][j, at[s]] = x
             per_scenario[name][c] = {**_summary(comp), **info}
