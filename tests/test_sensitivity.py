@@ -41,7 +41,8 @@ def test_every_builtin_kind_runs(tmp_path):
         res = sensitivity.measure(sc, v, [10.0], duration=0.4)
         p = res["axes"]["pan"]["points"][0]
         assert p["measured_gain"] is not None and p["measured_gain"] > 0, v
-        assert (p["predicted_gain"] is None) == (res["predicted_by"] is None), v
+        # predicted wherever linear's model of the kind is stable (its DOB model sits at max |z| 1.0002 on pan)
+        assert res["predicted_by"] == "linear" and (p["predicted_gain"] is not None or v == "dob"), v
 
 
 def test_bad_flags_are_one_line_errors(capsys):

@@ -70,6 +70,10 @@ class AxisLoop:
     acceleration, :mod:`pantilt_mj.sensing.accel`): then q̈ of the tick before
     (the torque held over it, less Fv q̇) through acc_latency − 1 more ticks
     of delay and a first-order lag of acc_bandwidth_hz (inf: none).
+
+    A baseline (any built-in kind but the hybrid kernel's) has no memory and sets ``feedback`` = (c_e, c_ė,
+    c_∫, c_ë): τ = c_e e + c_ė ė + c_∫ ∫e + c_ë ë + d̂ + u, linearised at the mean pose with its adaptation
+    frozen (:func:`baseline_feedback`); ``dob`` = (w, J_n): the DOB's d̂ ← d̂ + w (τ_prev − J_n q̂̈ − d̂).
     """
 
     name: str
@@ -91,10 +95,21 @@ class AxisLoop:
     delay: int = 0
     memory_taps: tuple[float, ...] = (1.0,)
     memory_leak: float = 0.0
+    feedback: tuple[float, float, float, float] | None = None
+    dob: tuple[float, float] | None = None
     memory_delay: int = 0
     acc_source: str = "observer"
     acc_latency: int = 1
     acc_bandwidth_hz: float = math.inf
+
+    @property
+    def linear_gains(self) -> tuple[float, float, float, float]:
+        """(c_e, c_ė, c_∫, c_ë) of the feedback, N·m/rad, N·m·s/rad, N·m/(rad·s), N·m·s²/rad: the baseline's, or
+        the hybrid law's (Λ + κδ² + K1)(Γ1, 1, Γ2) and K2 (eq 14, 21, 22; Ĵ q̂̈ not included)."""
+        if self.feedback is not None:
+            return self.feedback
+        k = self.Lambda + self.robust_gain + self.K1
+        return (k * self.Gamma1, k, k * self.Gamma2, self.K2)
 
     @cached_property
     def plant(self) -> tuple[np.ndarray, np.ndarray]:
@@ -116,14 +131,14 @@ OUTPUTS = ("r_h", "edd", "tau", "q")
 
 
 def closed_loop(ax: AxisLoop, J_hat: float, input: str = "u") -> StateSpace:
-    """The sampled closed loop of one axis at a frozen Ĵ (kg·m²); outputs ``OUTPUTS`` (and q, rad).
+    """The sampled closed loop of one axis at a frozen Ĵ (kg·m²); outputs ``OUTPUTS`` (q in rad).
 
     ``input``: "u", the memory's output (N·m, added to the law's τ before the computation delay), or "d",
     an external torque on the plant (N·m, held over the tick like the record's ``tau_dist``).
     State: [q, q̇, the encoder's L delayed readings, the CHGO's 4 states (none for
-    the true state), ∫e (where Γ2 ≠ 0), the d delayed torques, and for an acceleration sensor the torque on the plant
-    over the last tick, its ring of older readings and its lag's state]. Each signal below is a row of
-    coefficients over [state, input], built in the order ``hybrid.law_step`` computes it.
+    the true state), ∫e, the d delayed torques, the DOB's two, and for an acceleration sensor the torque
+    on the plant over the last tick, its ring of older readings and its lag's state]. Each signal below
+    is a row of coefficients over [state, input], built in the order ``hybrid.law_step`` computes it.
     """
     L, d = int(ax.latency), int(ax.delay)
     no = 0 if ax.Ad is None else 4
@@ -132,9 +147,10 @@ def closed_loop(ax: AxisLoop, J_hat: float, input: str = "u") -> StateSpace:
     ring = max(int(ax.acc_latency) - 1, 0) if sensor else 0
     if ax.Ad is None and not sensor and (J_hat != 0.0 or ax.K2 != 0.0):
         raise ValueError("the true-state model has no acceleration estimate: J_hat and K2 must be 0")
-    ni = int(ax.Gamma2 != 0.0)  # ∫e is a state only where it is fed back (not for PD)
-    iq, iv, ib, io, ii, ic = 0, 1, 2, 2 + L, 2 + L + no, 2 + L + no + ni
-    ip = ic + d  # sensor: the torque on the plant over the last tick, then the ring, then the lag
+    nd = 0 if ax.dob is None else 2
+    iq, iv, ib, io, ii, ic = 0, 1, 2, 2 + L, 2 + L + no, 3 + L + no
+    idob = ic + d
+    ip = idob + nd  # sensor: the torque on the plant over the last tick, then the ring, then the lag
     n = ip + (1 + ring + int(lag) if sensor else 0)
     unit = np.eye(n + 1)
     u_in, d_in = (unit[n], 0.0 * unit[n]) if input == "u" else (0.0 * unit[n], unit[n])
@@ -156,9 +172,15 @@ def closed_loop(ax: AxisLoop, J_hat: float, input: str = "u") -> StateSpace:
         else:
             a_hat = late
     e, ed, edd = -q_hat, -v_hat, -a_hat  # eq (12), reference 0
-    int_next = (unit[ii] if ni else 0.0 * unit[n]) + ax.dt * e
+    int_next = unit[ii] + ax.dt * e
     r = ed + ax.Gamma1 * e + ax.Gamma2 * int_next  # eq (14)
-    tau = (ax.Lambda + ax.robust_gain + ax.K1) * r + ax.K2 * edd + u_in  # eq (21), (22): ϑ̂ = u + K1 r + K2 ë
+    if ax.feedback is None:
+        tau = (ax.Lambda + ax.robust_gain + ax.K1) * r + ax.K2 * edd + u_in  # eq (21), (22): ϑ̂ = u + K1 r + K2 ë
+    else:  # a baseline: its linear feedback, the DOB's d̂ (the state, as baselines.py reads it before updating)
+        ce, ced, ci, cedd = ax.feedback
+        tau = ce * e + ced * ed + ci * int_next + cedd * edd + u_in
+        if ax.dob is not None:
+            tau = tau + unit[idob]
     if ax.acc_feedback:
         tau = tau + J_hat * a_hat  # eq (23): W Φ̂ with W from q̂̈
     applied = (tau if d == 0 else unit[ic + d - 1]) + d_in
@@ -170,11 +192,14 @@ def closed_loop(ax: AxisLoop, J_hat: float, input: str = "u") -> StateSpace:
         rows[ib] = q
         rows[ib + 1:ib + L] = unit[ib:ib + L - 1]
     rows[io:io + no] = obs_next
-    if ni:
-        rows[ii] = int_next
+    rows[ii] = int_next if ax.linear_gains[2] != 0.0 else 0.0  # no integral action: ∫e is not a state of it
     if d:
         rows[ic] = tau
         rows[ic + 1:ic + d] = unit[ic:ic + d - 1]
+    if ax.dob is not None:  # d̂' = d̂ + w (τ_prev − J_n q̂̈ − d̂), τ_prev' = τ
+        w, jn = ax.dob
+        rows[idob] = unit[idob] + w * (unit[idob + 1] - jn * a_hat - unit[idob])
+        rows[idob + 1] = tau
     if sensor:
         rows[ip] = applied
         if ring:
@@ -363,13 +388,13 @@ def analyse_axis(ax: AxisLoop, J_hat: float, locus_points: int = 101) -> dict[st
     sens = sensitivity(ax, J_hat, f)
     p = poles(ax, J_hat)
     stable = bool(np.abs(p).max() < 1.0)
+    memory = ax.feedback is None  # a baseline has no learning memory: no learning gain
     # an unstable loop has no steady-state frequency response: the gains are then not reported
-    memory = ax.memory_delay > 0  # a kind without a learning memory has no learning gain
     lg_peak, lg_hz = _peak(f, lg) if stable and memory else (None, None)
     s_peak, s_hz = _peak(f, sens) if stable else (None, None)
+    curves = [(f"evaluated Ĵ = {J_hat:.3g} kg·m²", lg)] if memory else []
     Jcm = critical_J_memory(ax)
     by_source = {src: critical_J(replace(ax, acc_source=src)) for src in ("observer", "sensor")}
-    curves = [(f"evaluated Ĵ = {J_hat:.3g} kg·m²", lg)]
     if Jc:
         curves += [(f"Ĵ = {x:g} × critical", learning_gain(ax, x * Jc, f)) for x in (0.5, 0.9)]
     J_grid = np.linspace(0.0, ax.M, locus_points)
@@ -381,6 +406,7 @@ def analyse_axis(ax: AxisLoop, J_hat: float, locus_points: int = 101) -> dict[st
         "D_jj_kgm2": ax.D_jj,
         "Fv": ax.Fv,
         "acc_feedback": ax.acc_feedback,
+        "feedback_gains": dict(zip(("e", "ed", "int_e", "edd"), ax.linear_gains)),
         "robust_gain": ax.robust_gain,
         "J_crit_kgm2": Jc,
         "J_crit_fraction": None if Jc is None else Jc / ax.M,
@@ -418,7 +444,7 @@ def axis_loops(sc, variant: str, z_norm: float, delay_ticks: int | None = None) 
     ``simulation.compute_delay_ticks`` where that key exists, else 0.
     """
     from ..plant.dynamics import inertia
-    from ..control.hybrid import S_DELTA0, S_DELTA1, S_KAPPA, HybridLaw
+    from ..control.hybrid import G_GAMMA1, G_GAMMA2, G_K1, G_K2, G_LAMBDA, S_AFB, S_DELTA0, S_DELTA1, S_DESIRED, S_KAPPA
     from ..plant.model import JOINTS
     from ..runner import build_loop
     from ..trajectory import PaperTrajectory
@@ -428,50 +454,72 @@ def axis_loops(sc, variant: str, z_norm: float, delay_ticks: int | None = None) 
     if delay_ticks is None:
         delay_ticks = int(getattr(sc.simulation, "compute_delay_ticks", 0) or 0)
     law, obs, p = loop.law, loop.observer, loop.true_params
-    s = law.scal if isinstance(law, HybridLaw) else None
     T = loop.reference_period
     t = 4 * T + np.linspace(0.0, T, 4096, endpoint=False)  # one steady period, as dynamics.alpha_bounds
     q_mean = PaperTrajectory(start=sc.trajectory.start).sample(t).q.mean(axis=0)  # as runner builds it
     D = inertia(p, q_mean, with_motor=False)
-    robust = 0.0 if s is None else s[S_KAPPA] * (s[S_DELTA0] + s[S_DELTA1] * z_norm) ** 2  # eq (21) at ‖Z‖0
     acc = loop.accel.config
+    sensing = dict(acc_source=acc.source, acc_latency=acc.latency_ticks, acc_bandwidth_hz=acc.bandwidth_hz)
+    if getattr(law, "kind", 0) != 0:  # a baseline
+        return [AxisLoop(
+            name=name, M=float(p.J[j] + D[j, j]), J_motor=float(p.J[j]), D_jj=float(D[j, j]), Fv=float(p.Fv[j]),
+            dt=loop.control_dt, Ad=obs.Ad[j].copy(), Bd=obs.Bd[j].copy(), Gamma1=0.0, Gamma2=0.0, Lambda=0.0,
+            K1=0.0, K2=0.0, robust_gain=0.0, acc_feedback=False, latency=int(loop.encoder.config.latency_samples),
+            delay=delay_ticks, **sensing, **baseline_feedback(law, j, q_mean)) for j, name in enumerate(JOINTS)]
+    g, s = law.gains, law.scal
+    robust = s[S_KAPPA] * (s[S_DELTA0] + s[S_DELTA1] * z_norm) ** 2  # eq (21) at ‖Z‖0
+    taps, leak, memory_delay = _memory_read(s)
+    afb = s[S_AFB] != 0.0
     out = []
     for j, name in enumerate(JOINTS):
-        common = dict(name=name, M=float(p.J[j] + D[j, j]), J_motor=float(p.J[j]), D_jj=float(D[j, j]),
-                      Fv=float(p.Fv[j]), dt=loop.control_dt, Ad=obs.Ad[j].copy(), Bd=obs.Bd[j].copy(),
-                      latency=int(loop.encoder.config.latency_samples), delay=delay_ticks,
-                      acc_source=acc.source, acc_latency=acc.latency_ticks, acc_bandwidth_hz=acc.bandwidth_hz)
-        out.append(AxisLoop(**common, **_law_terms(law, j, float(robust))))
+        out.append(AxisLoop(
+            name=name, M=float(p.J[j] + D[j, j]), J_motor=float(p.J[j]), D_jj=float(D[j, j]), Fv=float(p.Fv[j]),
+            dt=loop.control_dt, Ad=obs.Ad[j].copy(), Bd=obs.Bd[j].copy(),
+            Gamma1=float(g[G_GAMMA1, j]), Gamma2=float(g[G_GAMMA2, j]), Lambda=float(g[G_LAMBDA, j]),
+            K1=float(g[G_K1, j]), K2=float(g[G_K2, j]) if afb else 0.0, robust_gain=float(robust),
+            acc_feedback=bool(afb and s[S_DESIRED] == 0.0),
+            latency=int(loop.encoder.config.latency_samples), delay=delay_ticks, memory_taps=taps, memory_leak=leak,
+            memory_delay=memory_delay, **sensing))
     return out
 
 
-#: controller kinds :func:`axis_loops` models (the hybrid law, its repetitive reading, and the PD family)
-LINEAR_KINDS = ("hybrid", "repetitive", "pd", "pid", "afb_classic")
+def baseline_feedback(law, j: int, q_mean: np.ndarray) -> dict[str, object]:  # noqa: ANN001 - a BaselineLaw
+    """A baseline's linear feedback on joint j at the pose ``q_mean`` (rad), its adaptation frozen at Φ̂(0), as
+    :class:`AxisLoop`'s ``feedback`` and ``dob`` (baselines.py; e = −q̂, ė = −q̂̇, ë = −q̂̈, reference 0):
 
-
-def _law_terms(law, j: int, robust: float) -> dict[str, object]:  # noqa: ANN001 - HybridLaw | BaselineLaw
-    """The AxisLoop fields of joint j's law: the hybrid law's, or a PD-family baseline's as the same loop.
-
-    PD τ = Kp e + Kd ė is Λ r_h with Λ = Kd, Γ1 = Kp/Kd (Γ2 = Ki/Kd for PID, the integral's anti-wind-up
-    taken as linear); classic AFB adds Ka (q̈_d − q̂̈) = Ka ë, the K2 term; gravity compensation is left out
-    with gravity; no memory, no robust term.
+    pd: (Kp, Kd); pid: + Ki; computed_torque: (M̂_jj(q̄)/J_n)(Kp, Kd), F̂v q̂̇ in c_ė; adaptive, Property 4
+    (Φ̂(0) = 0): Kd (Γ1, 1); adaptive, full regressor (Φ̂(0) the nominal model): Kd (Γ1, 1) + M̂_jj(q̄) Γ1 ė
+    + F̂v Γ1 e; dob: (Kp, Kd) + d̂; afb_classic: (J_n + K_a)/J_n (Kp, Kd), F̂v q̂̇, K_a ë (compensated) or
+    (Kp, Kd), K_a ë (uncompensated). Ĝ and F̂s sgn q̂̇ are left out, as the plant's gravity and dry friction.
     """
-    from ..control import baselines as b
-    from ..control.hybrid import (G_GAMMA1, G_GAMMA2, G_K1, G_K2, G_LAMBDA, S_AFB, S_DESIRED, HybridLaw)
+    from ..control.base import KINDS
+    from ..control.baselines import B_GAMMA1, B_JN, B_KA, B_KD, B_KI, B_KP, B_TQ, N_COMP, N_FV
+    from ..plant.dynamics import inertia
 
-    g = law.gains
-    if isinstance(law, HybridLaw):
-        s = law.scal
-        taps, leak, delay = _memory_read(s)
-        afb = s[S_AFB] != 0.0
-        return dict(Gamma1=float(g[G_GAMMA1, j]), Gamma2=float(g[G_GAMMA2, j]), Lambda=float(g[G_LAMBDA, j]),
-                    K1=float(g[G_K1, j]), K2=float(g[G_K2, j]) if afb else 0.0, robust_gain=robust,
-                    acc_feedback=bool(afb and s[S_DESIRED] == 0.0), memory_taps=taps, memory_leak=leak,
-                    memory_delay=delay)
-    kp, kd = float(g[b.B_KP, j]), float(g[b.B_KD, j])
-    ki = float(g[b.B_KI, j]) if law.kind == b.KIND_PID else 0.0
-    ka = float(g[b.B_KA, j]) if law.kind == b.KIND_AFB else 0.0
-    return dict(Gamma1=kp / kd, Gamma2=ki / kd, Lambda=kd, K1=0.0, K2=ka, robust_gain=0.0, acc_feedback=False)
+    g, s = law.gains, law.scal
+    kp, kd, ki, ka, jn = (float(g[r, j]) for r in (B_KP, B_KD, B_KI, B_KA, B_JN))
+    fv = float(s[N_FV + j])
+    m_hat = float(inertia(law.nominal, q_mean)[j, j])
+    name = law.name
+    fb: tuple[float, float, float, float]
+    if name in ("pd", "dob"):
+        fb = (kp, kd, 0.0, 0.0)
+    elif name == "pid":
+        fb = (kp, kd, ki, 0.0)
+    elif name == "computed_torque":
+        fb = (m_hat / jn * kp, m_hat / jn * kd - fv, 0.0, 0.0)
+    elif name == "adaptive":
+        g1 = float(g[B_GAMMA1, j])
+        full = law.kind != KINDS["adaptive"].kind
+        fb = (kd * g1 + (fv * g1 if full else 0.0), kd + (m_hat * g1 if full else 0.0), 0.0, 0.0)
+    elif name == "afb_classic" and s[N_COMP] != 0.0:
+        fb = ((jn + ka) / jn * kp, (jn + ka) / jn * kd - fv, 0.0, ka)
+    elif name == "afb_classic":
+        fb = (kp, kd, 0.0, ka)
+    else:  # pragma: no cover - a new kind must say its linear feedback here
+        raise ValueError(f"no linear model of controller kind {name!r}")
+    dob = (law.dt / (float(g[B_TQ, j]) + law.dt), jn) if name == "dob" else None
+    return {"feedback": fb, "dob": dob}
 
 
 def _memory_read(scal: np.ndarray) -> tuple[tuple[float, ...], float, int]:
@@ -521,9 +569,12 @@ def report(sc, variant: str, z_norm: float | str = 0.0, J_hat: list[float] | str
         raise UserError(f"--delay-ticks: must be a non-negative integer, got {delay_ticks}")
     if duration is not None and not (math.isfinite(duration) and duration > 0):
         raise UserError(f"--duration: must be positive, got {duration}")
-    if sc.controller_for(variant).kind not in LINEAR_KINDS:
-        raise UserError(f"--variant: the linear analysis models controller kinds {', '.join(LINEAR_KINDS)}; "
-                        f"{variant!r} runs {sc.controller_for(variant).kind!r}")
+    from ..control.base import KINDS
+
+    kind = sc.controller_for(variant).kind
+    if kind not in KINDS:
+        raise UserError(f"--variant: the linear analysis is of the built-in kinds; {variant!r} runs a user's "
+                        f"controller {kind!r}")
     if J_hat == "run" and not sc.variants[variant].afb:
         raise UserError(f"--j-hat run: variant {variant!r} has no J^ (afb = false)")
     run: dict[str, object] | None = None
@@ -553,6 +604,7 @@ def report(sc, variant: str, z_norm: float | str = 0.0, J_hat: list[float] | str
     return {
         "scenario": sc.name,
         "variant": variant,
+        "controller": kind,
         "dt_s": loops[0].dt,
         "z_norm": z0,
         "z_norm_source": "run" if z_norm == "run" else "option",
@@ -573,9 +625,13 @@ def to_json(rep: dict[str, object]) -> dict[str, object]:
     return out
 
 
+def _frac(src: dict[str, float | None]) -> str:
+    return "n/a" if src["fraction"] is None else f"{src['fraction']:.3f}"
+
+
 def format_report(rep: dict[str, object]) -> str:
     """The human-readable report."""
-    lines = [f"Linear analysis of {rep['scenario']} [{rep['variant']}], per axis at Δt = {rep['dt_s'] * 1e3:g} ms: "
+    lines = [f"Linear analysis of {rep['scenario']} [{rep['variant']}] ({rep['controller']}), per axis at Δt = {rep['dt_s'] * 1e3:g} ms: "
              f"kappa delta^2 at ||Z|| = {rep['z_norm']:.3g} ({rep['z_norm_source']}), "
              f"J^ from {rep['J_hat_source']}, delay {rep['delay_ticks']} tick(s), "
              f"encoder latency {rep['encoder_latency_ticks']} tick(s); dry friction and adaptation left out"]
@@ -590,27 +646,29 @@ def format_report(rep: dict[str, object]) -> str:
               "unstable already at J^ = 0" if a["J_crit_kgm2"] == 0.0 else
               f"critical J^ {a['J_crit_kgm2']:.3f} kg·m² = {a['J_crit_fraction']:.3f} of J + D_jj")
         ld = a["least_damped"]
-        src = {k: ("n/a" if v["fraction"] is None else f"{v['fraction']:.3f}") for k, v in a["J_crit_by_source"].items()}
-        pg = a["period_growth"]
-        jm = a["J_crit_memory_fraction"]
         lines += [
             f"  {name}: J + D_jj = {a['J_motor_kgm2']:.3g} + {a['D_jj_kgm2']:.3g} = {a['J_total_kgm2']:.3f} kg·m², "
             f"Fv {a['Fv']:.3g} N·m·s/rad, kappa delta^2 {a['robust_gain']:.3g} N·m·s/rad; {jc}",
             f"    at J^ = {a['J_hat_kgm2']:.3f} kg·m² ({a['J_hat_fraction']:.3f} of J + D_jj): max |z| "
             f"{a['spectral_radius']:.6f} ({'stable' if a['stable'] else 'UNSTABLE'})"
             + ("" if ld is None else f", least-damped pole {ld['freq_hz']:.3g} Hz, damping {ld['damping']:.3g}"),
+            "    linear feedback: " + ", ".join(f"{k} {v:.4g}" for k, v in a["feedback_gains"].items())
+            + " (N·m per rad, rad/s, rad·s, rad/s²)",
+            f"    q^dd from the {a['acc_source']}; critical J^ / (J + D_jj) with q^dd from the observer "
+            f"{_frac(a['J_crit_by_source']['observer'])}, from the sensor {_frac(a['J_crit_by_source']['sensor'])}",
+            "    no learning memory" if a["period_growth"] is None else
+            f"    memory closed: least-damped mode x{10 ** min(a['period_growth']['log10_per_period'], 300):.4g} per "
+            f"period at {a['period_growth']['freq_hz']:.3g} Hz "
+            f"({'grows' if a['period_growth']['log10_per_period'] >= 0 else 'decays'}); it grows from J^ = "
+            + ("n/a (J^ not in the loop or never)" if a["J_crit_memory_fraction"] is None
+               else f"{a['J_crit_memory_fraction']:.3f} (J + D_jj)"),
             "    the loop is unstable at this J^: no learning gain or sensitivity" if not a["stable"] else
-            f"    sensitivity peak {a['sensitivity_peak']:.3f} at {a['sensitivity_peak_hz']:.3g} Hz" if pg is None else
+            f"    no learning memory; sensitivity peak {a['sensitivity_peak']:.3f} at {a['sensitivity_peak_hz']:.3g} Hz"
+            if a["learning_gain_peak"] is None else
             f"    learning gain |Q(1 + K1 P)| peak {a['learning_gain_peak']:.3f} "
             f"at {a['learning_gain_peak_hz']:.3g} Hz "
             f"(DC {a['learning_gain_dc']:.3f}; above 1: the memory amplifies that frequency every period); "
             f"sensitivity peak {a['sensitivity_peak']:.3f} at {a['sensitivity_peak_hz']:.3g} Hz",
-            f"    q^dd from the {a['acc_source']}; critical J^ / (J + D_jj) with q^dd from the observer {src['observer']}, "
-            f"from the sensor {src['sensor']}",
-            "    no learning memory" if pg is None else
-            f"    memory closed: least-damped mode x{10 ** min(pg['log10_per_period'], 300):.4g} per period at "
-            f"{pg['freq_hz']:.3g} Hz ({'grows' if pg['log10_per_period'] >= 0 else 'decays'}); it grows from J^ = "
-            + ("n/a (J^ not in the loop or never)" if jm is None else f"{jm:.3f} (J + D_jj)"),
         ]
     return "\n".join(lines)
 
@@ -628,7 +686,8 @@ def write_png(axes: dict[str, dict[str, object]], path: Path, title: str) -> Non
         pl = a["_plot"]
         M = a["J_total_kgm2"]
         frac = pl["J_grid"] / M
-        s = np.log(pl["locus"].astype(complex)) / pl["dt"]
+        z = pl["locus"].astype(complex)
+        s = np.log(np.where(z == 0, np.nan, z)) / pl["dt"]  # a pole at 0 (a state without dynamics) has no s
         sc = row[0].scatter(s.real.ravel(), (s.imag / (2 * np.pi)).ravel(),
                             c=np.repeat(frac, s.shape[1]), s=4, cmap="viridis", vmin=0, vmax=1)
         row[0].axvline(0.0, color="k", lw=0.8)
@@ -649,8 +708,8 @@ def write_png(axes: dict[str, dict[str, object]], path: Path, title: str) -> Non
         row[2].axhline(1.0, color="k", lw=0.8)
         if row[2].get_legend_handles_labels()[0]:
             row[2].legend(loc="lower left", fontsize=8)
-        peak = ("unstable at the evaluated Ĵ" if not a["stable"] else
-                "no learning memory" if a["learning_gain_peak"] is None else
+        peak = ("unstable at the evaluated Ĵ" if not a["stable"] else "no learning memory"
+                if a["learning_gain_peak"] is None else
                 f"peak {a['learning_gain_peak']:.3g} at {a['learning_gain_peak_hz']:.3g} Hz")
         row[2].set(xlabel="frequency (Hz)", ylabel="|Q (1 + K1 P)| per period",
                    title=f"{name}: learning gain per period ({peak})")

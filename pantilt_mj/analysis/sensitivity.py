@@ -9,7 +9,7 @@ whole cycles of f) is fitted by least squares with a sin + b cos + c; the measur
 H = (a + jb)/A: gain |H| (rad per N·m) and phase ∠H (deg; e = |H| A sin(2π f t + ∠H)).
 
 The prediction is :func:`pantilt_mj.analysis.linear.disturbance_response` of the same kind's linear
-model (:data:`pantilt_mj.analysis.linear.LINEAR_KINDS`; ``None`` for a kind it does not model), at
+model (every built-in kind, :data:`pantilt_mj.control.base.KINDS`; ``None`` for a user's controller), at
 Ĵ = the disturbed run's mean Ĵ over the window (AFB with the measured regressor; elsewhere Ĵ is not in
 the loop) and, for the hybrid law, κδ² at the twin's RMS ‖Z‖ (``linear --z-norm run``). With the
 learning memory replaying (the hybrid law) the prediction is the steady state over many periods.
@@ -71,6 +71,7 @@ def measure(sc, variant: str, freqs: Sequence[float] = DEFAULT_FREQS, amplitude:
     (gains in rad per N·m; measured None where the run did not complete, predicted None where the
     linear model does not cover the kind or its loop is unstable), and ``_plot`` (not JSON).
     """
+    from ..control.base import KINDS
     from ..runner import run_variant
     from ..sim.events import without_disturbances
     from . import linear
@@ -89,7 +90,7 @@ def measure(sc, variant: str, freqs: Sequence[float] = DEFAULT_FREQS, amplitude:
     base = twin.record
     hybrid = kind in ("hybrid", "repetitive")
     z0 = linear.z_norm_rms(base, bool(sc.variants[variant].afb)) if hybrid else 0.0
-    loops = linear.axis_loops(sc, variant, z0) if kind in linear.LINEAR_KINDS else None
+    loops = linear.axis_loops(sc, variant, z0) if kind in KINDS else None
     axes: dict[str, dict[str, object]] = {ax: {"points": []} for ax in JOINTS}
     J_used = np.zeros(len(JOINTS))
     for f in freqs:

@@ -36,9 +36,11 @@ COMMANDS = (
     "gains",
     "validate",
     "sweep",  # sweep, sweep-report
+    "leaderboard",
     "linear",
     "sensitivity",
     "estimators",
+    "tune",
 )
 
 DESCRIPTION = """\
