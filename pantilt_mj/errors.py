@@ -16,4 +16,11 @@ class ModelError(UserError):
 
 
 class ScenarioError(UserError):
-    """A scenario file that does not validate."""
+    """A scenario file that does not validate. ``problems``: every problem found (one line each, the first is the
+    message); ``pantilt-mj validate`` prints them all, the other commands the first with a count of the rest."""
+
+    def __init__(self, message: str, problems: list[str] | None = None) -> None:
+        self.problems = problems or [message]
+        more = len(self.problems) - 1
+        super().__init__(message + (f" (and {more} more problem{'s' * (more > 1)}: pantilt-mj validate lists them)"
+                                    if more else ""))

@@ -175,3 +175,17 @@ def test_no_traceback_from_a_subprocess(name, text, needle, tmp_path):
     assert p.returncode == 2, p.stderr
     assert "Traceback" not in p.stderr and p.stderr.count("\n") == 1
     assert str(f) in p.stderr and needle in p.stderr
+
+
+def test_validate_reports_every_problem_in_a_file_and_other_commands_count_them(tmp_path, capsys):
+    from pantilt_mj.cli import main
+
+    f = tmp_path / "bad.toml"
+    f.write_text('[controller]\nGamma1 = "x"\nLamda = [1.0, 2.0]\n[simulation]\nduration = -1\n')
+    assert main(["validate", str(f)]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 3 and all(ln.startswith(f"error: {f}: ") for ln in err), err
+    assert {ln.split(": ")[2] for ln in err} == {"controller.Lamda", "controller.Gamma1", "simulation.duration"}
+    assert main(["run", str(f), "--no-record", "--out", str(tmp_path / "o")]) == 2
+    one = capsys.readouterr().err
+    assert one.count("\n") == 1 and "(and 2 more problems: pantilt-mj validate lists them)" in one

@@ -480,14 +480,26 @@ def _did_you_mean(raw_loc: tuple) -> str:
 
 
 def _format(err: ValidationError) -> str:
-    errors = err.errors()
-    # an unknown key first: a misspelt key is also reported as the right one missing
-    errors.sort(key=lambda x: x["type"] != "extra_forbidden")
-    e = errors[0]
+    """The first problem of a validation error, as one line naming its key."""
+    return _problems(err)[0]
+
+
+def _problems(err: ValidationError) -> list[str]:
+    """Every problem of a validation error, one line each naming its key (an unknown key first: a misspelt key is
+    also reported as the right one missing)."""
+    errors = sorted(err.errors(), key=lambda x: x["type"] != "extra_forbidden")
+    groups: dict[tuple, list[dict]] = {}
+    for e in errors:
+        groups.setdefault(tuple(_loc(e)), []).append(e)
+    return [_problem(same) for same in groups.values()]
+
+
+def _problem(same: list[dict]) -> str:
+    """One line for the errors pydantic reports at one location (several for a union's alternatives)."""
+    e = same[0]
     parts = _loc(e)
     loc = ".".join(parts)
     msg = e["msg"].removeprefix("Value error, ")
-    same = [x for x in errors if _loc(x) == parts]
     if len(same) > 1:  # a union (e.g. "trajectory" or a number): report the alternative that came closest
         specific = [x for x in same if x["type"] not in _ALTERNATIVE]
         if specific:
@@ -555,7 +567,8 @@ def scenario_from_dict(raw: dict, path: Path, text: str = "") -> Scenario:
     try:
         sc = Scenario(**raw)
     except ValidationError as exc:
-        raise ScenarioError(f"{path}: {_format(exc)}") from None
+        problems = [f"{path}: {m}" for m in _problems(exc)]
+        raise ScenarioError(problems[0], problems) from None
     sc.path, sc.text = path, text
     if not sc.name:
         problem = name_problem(path.stem)
