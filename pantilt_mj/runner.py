@@ -124,14 +124,16 @@ def _controller(sc: Scenario, cc: object, afb: bool, model: object, true: object
         if kind == "repetitive":  # Dixon et al. 2002: the learning term only, no adaptation, no ë
             afb, kw = False, {**kw, "Upsilon": (0.0,) * 4, "phi0": (0.0,) * 4, "no_afb_feedforward": False}
         return _hybrid(LawConfig(**kw, afb=afb), cc, true, traj, dt, period, tau_max)
+    ctx = ControllerContext(n=2, dt=dt, tau_max=tau_max, nominal=nominal, period=period, params=dict(cc.params or {}))
     if kind not in KINDS:
-        ctx = ControllerContext(n=2, dt=dt, tau_max=tau_max, nominal=nominal, period=period,
-                                params=dict(cc.params or {}))
         return load_user_controller(kind, ctx, sc.path.parent.resolve() if sc.path else None)
     hyb = LawConfig(**cc.law_kwargs())
     rule = baseline_gains(np.asarray(hyb.Gamma1), np.asarray(hyb.Gamma2), np.asarray(hyb.Lambda), hyb.kappa,
                           hyb.delta0)
     gains = {k: (_per_joint(getattr(cc, k)) if getattr(cc, k) is not None else rule[k]) for k in rule}
+    info = KINDS[kind]
+    if info.build is not None:  # a registered kind builds itself from its keys (control.base.register_kind)
+        return info.build(ctx, {k: gains[k] if k in gains else getattr(cc, k) for k in info.keys})
     Ka = _per_joint(cc.Ka)
     if kind != "afb_classic":
         Ka = np.zeros(2)

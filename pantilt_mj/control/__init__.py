@@ -1,10 +1,14 @@
-"""The control layer: the controller interface and registry (`base`), the hybrid law (`hybrid`,
+"""The control layer: the controller interface and the kinds' registry (`base`), what a kind is (`kind`),
+its compiled kernel's C entry (`kernel`), what it records (`signals`), the hybrid law (`hybrid`,
 eq 14, 20-25, 33) and the textbook baselines (`baselines`). Imports the plant layer and the
 ground floor (sensing is allowed, the simulation and MuJoCo never): a controller sees arrays, not a plant.
 """
 
-from .base import (KINDS, BaselineLaw, ControllerContext, KindInfo, UserController, baseline_gains, control_step,
-                   kind_keys, load_user_controller)
+from .base import (KINDS, BaselineLaw, ControllerContext, KernelLaw, KindInfo, UserController, baseline_gains,
+                   kind_keys, load_user_controller, register_kind)
+from .kernel import kernel_entry
+from .hybrid import G_TAUMAX
+from .signals import Signal
 
-__all__ = ["KINDS", "KindInfo", "BaselineLaw", "ControllerContext", "UserController", "baseline_gains",
-           "control_step", "kind_keys", "load_user_controller"]
+__all__ = ["G_TAUMAX", "KINDS", "KindInfo", "BaselineLaw", "ControllerContext", "KernelLaw", "Signal", "UserController",
+           "baseline_gains", "kernel_entry", "kind_keys", "load_user_controller", "register_kind"]

@@ -4,10 +4,12 @@ A controller is an object with the hybrid law's array layout (``gains``,
 ``scal``, ``int_e``, ``mem``, ``phi``, ``out``; ``reset()``), an integer
 ``kind``, and the signals it records: ``signals`` (a tuple of
 :class:`~pantilt_mj.control.signals.Signal`, name, unit, meaning) and ``sig``
-(shape (len(signals), n), filled every tick). The loop's one compiled tick
-dispatches on ``kind`` (:func:`control_step`), so the compiled engine runs
-every built-in kind from the same cached callback, with no Python in the tick;
-the record gets one column block per declared signal, under its name.
+(shape (len(signals), n), filled every tick). Each built-in kind is a compiled
+kernel with a C entry (:mod:`pantilt_mj.control.kernel`); the loop's one
+compiled tick calls the controller's ``entry`` by address, so the compiled
+engine runs every kind, also one registered later (:func:`register_kind`),
+from the same cached callback, with no Python in the tick; the record gets
+one column block per declared signal, under its name.
 
 Built-in kinds (:data:`KINDS`): ``hybrid`` (the paper's law,
 :mod:`pantilt_mj.control.hybrid`), ``repetitive`` (the same kernel, learning term
@@ -31,52 +33,50 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
-import numba
 import numpy as np
 
 from .baselines import (B_GAMMA1, B_JN, B_KA, B_KD, B_KI, B_KP, B_ROWS, B_TQ, B_UPS_F, B_UPS_J, KIND_ADAPTIVE,
-                        KIND_ADAPTIVE_FULL, SIGNALS as BASELINE_SIGNALS, full_phi0,
+                        KIND_ADAPTIVE_FULL, ENTRY as BASELINE_ENTRY, SIGNALS as BASELINE_SIGNALS, full_phi0,
                         KIND_AFB, KIND_CT, KIND_DOB, KIND_PD, KIND_PID, baseline_step, nominal_scalars)
 from ..plant.dynamics import PlantParams, inertia
 from ..errors import UserError
-from .hybrid import G_TAUMAX, SIGNALS as HYBRID_SIGNALS, TorqueLimited, law_step
+from .hybrid import ENTRY as HYBRID_ENTRY, G_TAUMAX, SIGNALS as HYBRID_SIGNALS, TorqueLimited
+from .kind import KernelLaw, KindInfo
 from .signals import Signal, signals_from
 
-__all__ = ["KINDS", "KindInfo", "control_step", "BaselineLaw", "ControllerContext", "UserController",
+__all__ = ["KINDS", "KindInfo", "register_kind", "KernelLaw", "BaselineLaw", "ControllerContext", "UserController",
            "load_user_controller", "KIND_HYBRID", "KIND_USER", "baseline_gains", "kind_keys"]
 
 KIND_HYBRID = 0
 KIND_USER = -1  # a user's controller: the Python engine calls it between the tick's halves
 
 
-@dataclass(frozen=True)
-class KindInfo:
-    """A built-in kind: its dispatch id, whether it reads q̂̈, the signals it records, its own keys."""
-
-    kind: int
-    reads_acceleration: bool
-    signals: tuple[Signal, ...]
-    keys: tuple[str, ...]
-
-    @property
-    def signal(self) -> str:
-        """Deprecated (metrics' ``theta_hat_signal``, one release): the meaning of the kind's first signal."""
-        return self.signals[0].meaning if self.signals else "unused (NaN)"
-
-
 _PD_KEYS = ("Kp", "Kd", "model_scale", "gravity_compensation")
 _B = BASELINE_SIGNALS
+_E = BASELINE_ENTRY
+#: the registry: one entry per built-in kind (docs/controllers.md, "Adding a built-in kind"; register_kind)
 KINDS: dict[str, KindInfo] = {
-    "hybrid": KindInfo(KIND_HYBRID, True, HYBRID_SIGNALS, ()),
-    "repetitive": KindInfo(KIND_HYBRID, False, HYBRID_SIGNALS, ()),
-    "pd": KindInfo(KIND_PD, False, _B["pd"], _PD_KEYS),
-    "pid": KindInfo(KIND_PID, False, _B["pid"], ("Kp", "Kd", "Ki")),
-    "computed_torque": KindInfo(KIND_CT, False, _B["computed_torque"], ("Kp", "Kd", "model_scale")),
+    "hybrid": KindInfo(KIND_HYBRID, True, HYBRID_SIGNALS, (), HYBRID_ENTRY),
+    "repetitive": KindInfo(KIND_HYBRID, False, HYBRID_SIGNALS, (), HYBRID_ENTRY),
+    "pd": KindInfo(KIND_PD, False, _B["pd"], _PD_KEYS, _E),
+    "pid": KindInfo(KIND_PID, False, _B["pid"], ("Kp", "Kd", "Ki"), _E),
+    "computed_torque": KindInfo(KIND_CT, False, _B["computed_torque"], ("Kp", "Kd", "model_scale"), _E),
     "adaptive": KindInfo(KIND_ADAPTIVE, False, _B["adaptive"],
-                         ("Kd", "model_scale", "gravity_compensation", "adaptive_regressor")),
-    "dob": KindInfo(KIND_DOB, True, _B["dob"], ("Kp", "Kd", "model_scale", "dob_time_constant")),
-    "afb_classic": KindInfo(KIND_AFB, True, _B["afb_classic"], _PD_KEYS + ("Ka",)),
+                         ("Kd", "model_scale", "gravity_compensation", "adaptive_regressor"), _E),
+    "dob": KindInfo(KIND_DOB, True, _B["dob"], ("Kp", "Kd", "model_scale", "dob_time_constant"), _E),
+    "afb_classic": KindInfo(KIND_AFB, True, _B["afb_classic"], _PD_KEYS + ("Ka",), _E),
 }
+
+
+def register_kind(name: str, info: KindInfo) -> None:
+    """Add built-in kind ``name`` (``controller.kind = name`` in scenarios): its module defines the kernel, its
+    entry, its signals and ``build``; this is the one line that makes it a kind (docs/controllers.md)."""
+    if not name.isidentifier() or name in KINDS:
+        raise ValueError(f"kind {name!r}: must be a new identifier (taken: {', '.join(KINDS)})")
+    if info.build is None:
+        raise ValueError(f"kind {name!r}: a registered kind needs build(ctx, keys)")
+    signals_from(info.signals, ("t",), f"kind {name!r}: signals")
+    KINDS[name] = info
 
 
 # the hybrid law's keys; the rule keys set every baseline's default gains (baseline_gains)
@@ -98,16 +98,6 @@ def kind_keys(kind: str) -> set[str]:
         extra = ("Upsilon",) if kind == "adaptive" else ()
         return set(KINDS[kind].keys + _RULE_KEYS + extra)
     return {"params", "model_scale", "period"}
-
-
-@numba.njit(cache=True)
-def control_step(kind: int, k: int, est: np.ndarray, des: np.ndarray, gains: np.ndarray, scal: np.ndarray,
-                 int_e: np.ndarray, mem: np.ndarray, phi: np.ndarray, out: np.ndarray, sig: np.ndarray) -> None:
-    """One tick of the built-in controller ``kind`` (arrays as :func:`pantilt_mj.control.hybrid.law_step`)."""
-    if kind == KIND_HYBRID:
-        law_step(k, est, des, gains, scal, int_e, mem, phi, out, sig)
-    else:
-        baseline_step(kind, k, est, des, gains, scal, int_e, mem, phi, out, sig)
 
 
 def baseline_gains(Gamma1: np.ndarray, Gamma2: np.ndarray, Lambda: np.ndarray, kappa: float,
@@ -148,7 +138,7 @@ class BaselineLaw(TorqueLimited):
 
     def __post_init__(self) -> None:
         info = KINDS[self.name]
-        self.kind, self.reads_acceleration = info.kind, info.reads_acceleration
+        self.kind, self.reads_acceleration, self.entry = info.kind, info.reads_acceleration, info.entry.address
         n = self.n
         g = np.zeros((B_ROWS, n))
         for row, name in ((B_KP, "Kp"), (B_KD, "Kd"), (B_KI, "Ki"), (B_KA, "Ka")):
@@ -189,8 +179,8 @@ class BaselineLaw(TorqueLimited):
 
     def update(self, k: int, est: np.ndarray, des: np.ndarray) -> np.ndarray:
         """One tick (Python entry, for tests and tools); returns the (4, n) outputs (``sig``: the signals)."""
-        control_step(self.kind, k, np.ascontiguousarray(est, dtype=float), np.ascontiguousarray(des, dtype=float),
-                     self.gains, self.scal, self.int_e, self.mem, self.phi, self.out, self.sig)
+        baseline_step(self.kind, k, np.ascontiguousarray(est, dtype=float), np.ascontiguousarray(des, dtype=float),
+                      self.gains, self.scal, self.int_e, self.mem, self.phi, self.out, self.sig)
         return self.out
 
 
@@ -239,7 +229,7 @@ class UserController(Protocol):
 class UserLaw(TorqueLimited):
     """A user's controller in the law's layout: the loop calls :meth:`step` between the tick's halves."""
 
-    kind = KIND_USER
+    kind, entry = KIND_USER, 0  # no compiled kernel
 
     def __init__(self, impl: UserController, n: int, tau_max: np.ndarray, signals: tuple[Signal, ...] = ()) -> None:
         self.impl, self.n = impl, n

@@ -1,10 +1,10 @@
 """Textbook baseline controllers beside the hybrid law, as compiled kernels over the law's array layout.
 
 Pure numpy + numba, no MuJoCo. Every baseline is one branch of
-:func:`baseline_step`, which has the signature of
-:func:`pantilt_mj.control.hybrid.law_step` (tick, estimates (3, n), desired (3, n),
-gains, scalars, integral, memory, Φ̂, outputs (5, n)), so the loop's one
-compiled tick runs any of them (:func:`pantilt_mj.control.base.control_step`).
+:func:`baseline_step`, a kind's kernel (:mod:`pantilt_mj.control.kernel`: variant = the
+baseline's KIND_*, tick, estimates (3, n), desired (3, n), gains, scalars, integral,
+memory, Φ̂, outputs (4, n), signals); the loop's one compiled tick calls it through
+:data:`ENTRY`.
 Outputs: rows e = q_d − q̂, r (the kernel's filtered error, or ė + (Kp/Kd) e),
 τ saturated to ±τ_max, τ unsaturated. Each kind records its own signals
 (:data:`SIGNALS`), written into its ``sig`` array.
@@ -42,12 +42,13 @@ import numba
 import numpy as np
 
 from .hybrid import G_ALPHA, G_TAUMAX, _sat, _sgn
+from .kernel import kernel_entry
 from .signals import Signal
 
 __all__ = ["baseline_step", "B_KP", "B_KD", "B_KI", "B_KA", "B_JN", "B_GAMMA1", "B_UPS_J", "B_UPS_F", "B_ROWS",
            "N_A", "N_B", "N_C", "N_D22", "N_J", "N_FV", "N_FS", "N_GM", "N_LEN", "KIND_PD", "KIND_PID", "KIND_CT",
            "KIND_ADAPTIVE", "KIND_DOB", "KIND_AFB", "KIND_ADAPTIVE_FULL", "P_LEN", "nominal_scalars", "full_phi0",
-           "SIGNALS"]
+           "SIGNALS", "ENTRY"]
 
 _J_HAT = Signal("J_hat", "kg·m²", "Φ̂'s motor-inertia entry Ĵ (Slotine-Li adaptation)")
 _FS_HAT = Signal("Fs_hat", "N·m", "Φ̂'s static-friction entry F̂s (Slotine-Li adaptation)")
@@ -61,7 +62,7 @@ SIGNALS: dict[str, tuple[Signal, ...]] = {
     "afb_classic": (Signal("tau_acc", "N·m", "acceleration-feedback term K_a (q̈_d − q̂̈)"),),
 }
 
-# Kind ids of the compiled dispatch (0 is the hybrid kernel, pantilt_mj.control.base).
+# The baselines' variants of ENTRY (their KindInfo.kind; the hybrid kernel's own entry has variant 0).
 KIND_PD, KIND_PID, KIND_CT, KIND_ADAPTIVE, KIND_DOB, KIND_AFB, KIND_ADAPTIVE_FULL = 1, 2, 3, 4, 5, 6, 7
 # Φ̂ of the full eq (6) regressor: [J1, J2, Fs1, Fs2] first (where the record reads Ĵ and F̂s), then the model's
 # a, b, c, d22 (kg·m²: D11 = a + b cos q2 + c cos² q2, D22 = d22), gm (N·m: G2 = gm cos q2) and Fv1, Fv2 (N·m·s/rad).
@@ -265,3 +266,7 @@ def baseline_step(kind: int, k: int, est: np.ndarray, des: np.ndarray, gains: np
         out[2, j] = ts
         out[3, j] = tau
     return 0.0
+
+
+#: the baselines' C entry, which the tick calls (the variant: the baseline's KIND_*)
+ENTRY = kernel_entry(baseline_step)

@@ -54,6 +54,7 @@ import numba
 import numpy as np
 
 from ..errors import UserError
+from .kernel import kernel_entry
 from .signals import Signal
 
 __all__ = ["LawConfig", "HybridLaw", "TorqueLimited", "law_step", "q_filter_taps", "gain_check", "GainCheck", "SIGNALS"]
@@ -226,6 +227,17 @@ def law_step(
         sig[2, j] = phi[n + j]
         sig[3, j] = delta
     return znorm
+
+
+@numba.njit(cache=True)
+def _kernel(variant: int, k: int, est: np.ndarray, des: np.ndarray, gains: np.ndarray, scal: np.ndarray,
+            int_e: np.ndarray, mem: np.ndarray, phi: np.ndarray, out: np.ndarray, sig: np.ndarray) -> None:
+    """The law as a kind's kernel (pantilt_mj.control.kernel; one variant, both readings)."""
+    law_step(k, est, des, gains, scal, int_e, mem, phi, out, sig)
+
+
+#: the law's C entry, which the tick calls (hybrid and repetitive)
+ENTRY = kernel_entry(_kernel)
 
 
 def q_filter_taps(cutoff_hz: float, dt: float, delay_ticks: float) -> tuple[np.ndarray, int]:
@@ -421,6 +433,7 @@ class HybridLaw(TorqueLimited):
         self.int_e = np.zeros(n)
         self.phi = phi0.copy()
         self.out = np.zeros((4, n))
+        self.kind, self.entry = 0, ENTRY.address  # the kernel's variant and C entry (pantilt_mj.control.kernel)
         self.signals = SIGNALS
         self.sig = np.full((len(SIGNALS), n), np.nan)
         self.reset()

@@ -62,13 +62,14 @@ from numba import carray, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
+from ..control.kernel import ptr as _ptr
 from .tick import REASONS, STATUS_FAULT, STATUS_OK, _tick, loop_callback_installed, register_run_callback
 
 __all__ = ["CompiledEngine", "MAGIC", "HEADER", "mjdata_offsets", "control", "kernel_offsets"]
 
 MAGIC = 0x5A17_7117_C0DE_0001
 # Header slots of the state block (int64; the float ones hold float64 bits).
-K, STOP, STATUS, NQ, NV, NU, DT, TIMESTEP, T_NEXT, KIND, TRUE_STATE = range(11)
+K, STOP, STATUS, NQ, NV, NU, DT, TIMESTEP, T_NEXT, ENTRY, TRUE_STATE = range(11)
 HEADER = 11
 _SLOTS = 4  # per array: address, shape[0], shape[1], shape[2]
 
@@ -136,18 +137,6 @@ _NWORDS = max(OFFSETS) // 8 + 1
 
 
 @intrinsic
-def _ptr(typingctx, addr):  # noqa: ANN001, ANN202 - numba intrinsic
-    """An integer address as a ``void*`` (for ``carray``)."""
-    if not isinstance(addr, types.Integer):
-        return None
-
-    def codegen(context, builder, signature, args):  # noqa: ANN001, ANN202
-        return builder.inttoptr(args[0], cgutils.voidptr_t)
-
-    return types.voidptr(addr), codegen
-
-
-@intrinsic
 def _addr(typingctx, ptr):  # noqa: ANN001, ANN202 - numba intrinsic
     """A ``void*`` as an integer address."""
     if ptr != types.voidptr:
@@ -188,7 +177,7 @@ ARRAY_KINDS = ("i1", "i1", "i1",            # qadr, dadr, uadr
                "f3", "f2", "f2",            # desired, noise, disturbance
                "f1", "f2", "i1",            # encoder params, buf, head
                "f3", "f2", "f2",            # observer Ad, Bd, x
-               "f2", "f1", "f1", "f2", "f1",  # law gains, scal, int_e, mem, phi
+               "f2", "i1",                  # the controller's gains, its kernel's argument block
                "f2", "f2", "f2", "f2", "f2",  # work, est, law out, signals, record (row k goes to _tick)
                "i1", "f2")                  # encoder qpos addresses, cogging
 
@@ -226,10 +215,12 @@ def control(m, d):  # noqa: ANN001, ANN201 - the mjcb_control signature
         _f3(b, 3), _f2(b, 4), _f2(b, 5),
         _f1(b, 6), _f2(b, 7), _i1(b, 8),
         _f3(b, 9), _f2(b, 10), _f2(b, 11),
-        _f2(b, 12), _f1(b, 13), _f1(b, 14), _f2(b, 15), _f1(b, 16),
-        _f2(b, 17), _f2(b, 18), _f2(b, 19), _f2(b, 20), _f2(b, 21)[k],
-        _i1(b, 22), _f2(b, 23), b[KIND], b[TRUE_STATE] != 0,
+        _f2(b, 12), _i1(b, 13),
+        _f2(b, 14), _f2(b, 15), _f2(b, 16), _f2(b, 17), _f2(b, 18)[k],
+        _i1(b, 19), _f2(b, 20), b[ENTRY], b[TRUE_STATE] != 0,
     )
+    if status == STATUS_FAULT:  # the kernel raised: that tick is void (stopped before it, ctrl zero)
+        return
     k += 1
     b[K] = k
     bf[T_NEXT] = k * bf[DT] - 0.5 * bf[TIMESTEP]
@@ -322,7 +313,7 @@ class CompiledEngine:
         m = loop.model
         b[K], b[STOP], b[STATUS] = loop._k, loop._stop, STATUS_OK
         b[NQ], b[NV], b[NU] = m.nq, m.nv, m.nu
-        b[KIND], b[TRUE_STATE] = getattr(loop.law, "kind", 0), int(loop.true_state)  # control.KINDS' dispatch id
+        b[ENTRY], b[TRUE_STATE] = loop.law.entry, int(loop.true_state)  # the controller kernel's C entry
         bf[DT], bf[TIMESTEP], bf[T_NEXT] = loop.control_dt, m.opt.timestep, loop._t_next
         arrays = loop.tick_arrays()
         if len(arrays) != len(self._packed) or any(a is not p for a, p in zip(arrays, self._packed)):

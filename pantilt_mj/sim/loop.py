@@ -33,6 +33,7 @@ import mujoco
 import numpy as np
 
 from ..control.base import KIND_USER
+from ..control.kernel import ARGS_LEN, pack
 from ..control.hybrid import HybridLaw
 from ..plant.dynamics import PlantParams
 from ..plant.model import JOINTS, Plant, drive_joint, encoder_qadr
@@ -178,6 +179,7 @@ class ClosedLoop:
         self.record = Record(n=self.n, capacity=self.ticks, signals=self.law.signals)
         self._work = np.zeros((4 + self.compute_delay_ticks, self.n))
         self._est = np.zeros((3, self.n))
+        self._cargs = np.zeros(ARGS_LEN, dtype=np.int64)  # the kernel's argument block (control.kernel.pack)
         self._actions = sorted(self.actions, key=lambda a: a.tick)
 
     @property
@@ -198,8 +200,7 @@ class ClosedLoop:
         the same list)."""
         enc, obs, law = self.encoder, self.observer, self.law
         return (self.qadr, self.dadr, self.uadr, self.desired, self.noise, self.disturbance,
-                enc.params, enc.buf, enc.head, obs.Ad, obs.Bd, obs.x,
-                law.gains, law.scal, law.int_e, law.mem, law.phi,
+                enc.params, enc.buf, enc.head, obs.Ad, obs.Bd, obs.x, law.gains, self._cargs,
                 self._work, self._est, law.out, law.sig, self.record.data, self.eadr, self._cog)
 
     def _callback(self, m: mujoco.MjModel, d: mujoco.MjData) -> None:
@@ -207,17 +208,18 @@ class ClosedLoop:
             return
         k = self._k
         *arrays, rec, eadr, cog = self.tick_arrays()
-        kind = getattr(self.law, "kind", 0)
         try:
-            if kind == KIND_USER:
+            if self.law.kind == KIND_USER:
                 status = self._user_tick(k, d, arrays, rec[k], eadr, cog)
                 if status < 0:
                     return
             else:
                 status = _tick(k, self.control_dt, d.qpos, d.qvel, d.qacc, d.ctrl, d.qfrc_applied,
-                               *arrays, rec[k], eadr, cog, kind, self.true_state)
+                               *arrays, rec[k], eadr, cog, self.law.entry, self.true_state)
         except Exception as exc:  # noqa: BLE001 - as the compiled engine: the run ends, the process goes on
             print(f"pantilt_mj: tick {k}: {type(exc).__name__}: {exc}", file=sys.stderr)
+            status = STATUS_FAULT
+        if status == STATUS_FAULT:  # that tick is void: not recorded, ctrl zero (as the compiled engine)
             self._stop, self._reason = k, REASONS[STATUS_FAULT]
             d.ctrl[:] = 0.0
             return
@@ -234,7 +236,7 @@ class ClosedLoop:
         """A user's controller: compiled sensing, the Python step, compiled actuation; -1 when the step failed
         (the run ends with its reason, ``ctrl`` zero, that tick not recorded)."""
         (qadr, dadr, uadr, desired, noise, dist, enc_p, enc_b, enc_h, Ad, Bd, obs_x,
-         gains, _scal, _int_e, _mem, _phi, work, est, out, sig) = arrays
+         gains, _cargs, work, est, out, sig) = arrays
         _sense(k, d.qpos, qadr, eadr, noise, enc_p, enc_b, enc_h, Ad, Bd, obs_x, work, est)
         if self.true_state:
             _true_state(d.qpos, d.qvel, d.qacc, qadr, dadr, est)
@@ -263,6 +265,10 @@ class ClosedLoop:
         self.encoder.reset(q0)
         self.observer.reset(self.encoder.read(q0))
         self.law.reset()
+        law = self.law  # the kernel's argument block: its arrays' addresses (they live as long as the law)
+        pack(self._cargs, law.kind, {"est": self._est, "des": self.desired[0], "gains": law.gains, "scal": law.scal,
+                                     "int_e": law.int_e, "mem": law.mem, "phi": law.phi, "out": law.out,
+                                     "sig": law.sig})
         self._work[:] = 0.0  # no torque command pending from an earlier run
         # actions with a negative tick run here, before the first physics step (events: restore nominal values)
         pre = 0
@@ -284,7 +290,7 @@ class ClosedLoop:
 
     def control(self) -> "PythonEngine | CompiledEngine":
         """The engine (a context manager with ``step(nstep)``) that ticks this loop's data."""
-        if self.engine == "python" or getattr(self.law, "kind", 0) == KIND_USER:
+        if self.engine == "python" or self.law.kind == KIND_USER:
             return PythonEngine(self)
         from .engine import CompiledEngine
 

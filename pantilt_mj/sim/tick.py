@@ -1,7 +1,7 @@
 """One control tick, as a compiled kernel both engines run (:func:`_tick`), with its status codes.
 
 trajectory sample → plant (true q from MuJoCo's arrays) → encoder → CHGO (eq 1-4) → the controller
-(:func:`pantilt_mj.control.base.control_step`) → the actuator (divergence checks, the computation-delay
+(its compiled kernel, called by address: :func:`pantilt_mj.control.kernel.run_kernel`) → the actuator (divergence checks, the computation-delay
 ring, ``ctrl``, disturbance and cogging torques) → one record row. The Python engine
 (:mod:`pantilt_mj.sim.loop`) calls it from a Python ``mjcb_control``, the compiled engine
 (:mod:`pantilt_mj.sim.engine`) from a numba cfunc; both import it from here, neither from the other.
@@ -16,7 +16,7 @@ import mujoco
 import numba
 import numpy as np
 
-from ..control.base import control_step
+from ..control.kernel import run_kernel
 from ..control.hybrid import G_TAUMAX
 from ..sensing.encoder import encoder_read
 from ..sensing.observer import chgo_step
@@ -137,9 +137,9 @@ def _tick(
     desired: np.ndarray, noise: np.ndarray, dist: np.ndarray,
     enc_params: np.ndarray, enc_buf: np.ndarray, enc_head: np.ndarray,
     Ad: np.ndarray, Bd: np.ndarray, obs_x: np.ndarray,
-    gains: np.ndarray, scal: np.ndarray, int_e: np.ndarray, mem: np.ndarray, phi: np.ndarray,
+    gains: np.ndarray, cargs: np.ndarray,
     work: np.ndarray, est: np.ndarray, law_out: np.ndarray, sig: np.ndarray, row: np.ndarray,
-    eadr: np.ndarray, cogging: np.ndarray, kind: int, true_state: bool,
+    eadr: np.ndarray, cogging: np.ndarray, entry: int, true_state: bool,
 ) -> int:
     """One control tick; returns a status code (0 ok).
 
@@ -153,7 +153,10 @@ def _tick(
     periods N, the drive joint's qpos and dof address (integers as floats):
     A sin(N q_drive) is added to ``qfrc_applied`` and held over the tick.
 
-    ``kind``: the built-in controller (:func:`pantilt_mj.control.base.control_step`). ``true_state`` (tests
+    ``entry``: the address of the controller's kernel entry, ``cargs`` its argument block
+    (:mod:`pantilt_mj.control.kernel`: the controller's arrays, ``est`` among them); ``gains``, ``law_out``
+    and ``sig`` are the controller's too (saturation limit, outputs, signals). A kernel that raised returns
+    STATUS_FAULT: ``ctrl`` zero, no record row. ``true_state`` (tests
     only): the controller is fed the true state instead of the observer's estimates (the observer still
     runs; the q_hat columns then hold what was fed).
     """
@@ -161,7 +164,10 @@ def _tick(
     des = desired[k]
     if true_state:
         _true_state(qpos, qvel, qacc, qadr, dadr, est)
-    control_step(kind, k, est, des, gains, scal, int_e, mem, phi, law_out, sig)
+    if not run_kernel(entry, k, cargs, des):
+        for j in range(uadr.shape[0]):
+            ctrl[uadr[j]] = 0.0
+        return STATUS_FAULT
     return _actuate(k, dt, qpos, qvel, qacc, ctrl, qfrc, dadr, uadr, des, dist, gains, work, est, law_out, sig,
                     row, cogging)
 
