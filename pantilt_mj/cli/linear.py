@@ -6,11 +6,12 @@ import argparse
 
 from ..errors import UserError
 from ..output.files import Outputs
-from .common import NON_NEGATIVE_INT, SCENARIO_HELP, SECONDS, add_command, load, out_top
+from .common import NON_NEGATIVE_INT, SCENARIO_HELP, SECONDS, add_command, load, lock, out_top
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
-    s = add_command(subparsers, "linear", "the closed loop linearised per axis: critical J^, learning gain, sensitivity",
+    s = add_command(subparsers, "linear",
+                    "the closed loop linearised per axis: critical J^, learning gain, sensitivity",
                     "Linearise the closed loop per axis at the control rate, discretised like the code (plant inertia "
                     "at the trajectory's mean pose, viscous friction, the observer, the law's gains; dry friction and "
                     "adaptation left out). Report the poles as J^ varies, the critical J^, the learning memory's gain "
@@ -40,7 +41,8 @@ def run(args: argparse.Namespace) -> int:
     variant = sc.pick_variant(args.variant)
     z_norm, j_hat = parse_z_norm(args.z_norm), (None if args.j_hat is None else parse_j_hat(args.j_hat))
     png = out_top(args) / sc.name / "linear.png"
-    with Outputs(force=args.force) as outputs:
+    lock(args, png.parent, "run folder")
+    with Outputs(force=args.force, root=out_top(args)) as outputs:
         outputs.add(png)
         try:
             rep = report(sc, variant, z_norm, j_hat, args.delay_ticks, args.duration)

@@ -4,11 +4,12 @@ eq 14, 20-25, 33) and the textbook baselines (`baselines`). Imports the plant la
 ground floor (sensing is allowed, the simulation and MuJoCo never): a controller sees arrays, not a plant.
 """
 
-from .base import (KINDS, BaselineLaw, ControllerContext, KernelLaw, KindInfo, UserController, baseline_gains,
-                   kind_keys, load_user_controller, register_kind)
+from .base import (KINDS, BaselineLaw, ControllerContext, KernelLaw, KindInfo, Tunable, UserController,
+                   baseline_gains, kind_keys, load_user_controller, register_kind, tunables)
 from .kernel import kernel_entry
 from .hybrid import G_TAUMAX
 from .signals import Signal
 
-__all__ = ["G_TAUMAX", "KINDS", "KindInfo", "BaselineLaw", "ControllerContext", "KernelLaw", "Signal", "UserController",
-           "baseline_gains", "kernel_entry", "kind_keys", "load_user_controller", "register_kind"]
+__all__ = ["G_TAUMAX", "KINDS", "KindInfo", "BaselineLaw", "ControllerContext", "KernelLaw", "Signal", "Tunable",
+           "UserController", "baseline_gains", "kernel_entry", "kind_keys", "load_user_controller", "register_kind",
+           "tunables"]

@@ -41,14 +41,27 @@ from .baselines import (B_GAMMA1, B_JN, B_KA, B_KD, B_KI, B_KP, B_ROWS, B_TQ, B_
 from ..plant.dynamics import PlantParams, inertia
 from ..errors import UserError
 from .hybrid import ENTRY as HYBRID_ENTRY, G_TAUMAX, SIGNALS as HYBRID_SIGNALS, TorqueLimited
-from .kind import KernelLaw, KindInfo
+from .kind import KernelLaw, KindInfo, Tunable
 from .signals import Signal, signals_from
 
-__all__ = ["KINDS", "KindInfo", "register_kind", "KernelLaw", "BaselineLaw", "ControllerContext", "UserController",
-           "load_user_controller", "KIND_HYBRID", "KIND_USER", "baseline_gains", "kind_keys"]
+__all__ = ["KINDS", "KindInfo", "Tunable", "tunables", "register_kind", "KernelLaw", "BaselineLaw", "ControllerContext",
+           "UserController", "load_user_controller", "find_user_module", "user_controller_unimported", "KIND_HYBRID",
+           "KIND_USER", "baseline_gains", "kind_keys"]
 
 KIND_HYBRID = 0
 KIND_USER = -1  # a user's controller: the Python engine calls it between the tick's halves
+
+
+def _decade(key: str, *default: float) -> Tunable:
+    """A key tuned over a decade either side of its default (eq 43-44, or the gain rule's value)."""
+    return Tunable(key, tuple(d / 10.0 for d in default), tuple(d * 10.0 for d in default))
+
+
+# the tunable keys' defaults: eq (43)-(44) and the rule (Kd = Λ + κδ0² + K1 = 71, 23; Kp = Kd Γ1; Ki = Kd Γ2),
+# classic AFB's K_a = J_n of the default model (kg·m²), the DOB's t_Q = 2 ε2 (s)
+_KP, _KD, _KI = _decade("Kp", 1420.0, 322.0), _decade("Kd", 71.0, 23.0), _decade("Ki", 1420.0, 460.0)
+_LAW = (_decade("Lambda", 40.0, 12.0), _decade("K1", 30.0, 10.0), _decade("Gamma1", 20.0, 14.0),
+        _decade("Gamma2", 20.0, 20.0))
 
 
 _PD_KEYS = ("Kp", "Kd", "model_scale", "gravity_compensation")
@@ -56,15 +69,19 @@ _B = BASELINE_SIGNALS
 _E = BASELINE_ENTRY
 #: the registry: one entry per built-in kind (docs/controllers.md, "Adding a built-in kind"; register_kind)
 KINDS: dict[str, KindInfo] = {
-    "hybrid": KindInfo(KIND_HYBRID, True, HYBRID_SIGNALS, (), HYBRID_ENTRY),
-    "repetitive": KindInfo(KIND_HYBRID, False, HYBRID_SIGNALS, (), HYBRID_ENTRY),
-    "pd": KindInfo(KIND_PD, False, _B["pd"], _PD_KEYS, _E),
-    "pid": KindInfo(KIND_PID, False, _B["pid"], ("Kp", "Kd", "Ki"), _E),
-    "computed_torque": KindInfo(KIND_CT, False, _B["computed_torque"], ("Kp", "Kd", "model_scale"), _E),
+    "hybrid": KindInfo(KIND_HYBRID, True, HYBRID_SIGNALS, (), HYBRID_ENTRY, tunable=_LAW),
+    "repetitive": KindInfo(KIND_HYBRID, False, HYBRID_SIGNALS, (), HYBRID_ENTRY, tunable=_LAW),
+    "pd": KindInfo(KIND_PD, False, _B["pd"], _PD_KEYS, _E, tunable=(_KP, _KD)),
+    "pid": KindInfo(KIND_PID, False, _B["pid"], ("Kp", "Kd", "Ki"), _E, tunable=(_KP, _KD, _KI)),
+    "computed_torque": KindInfo(KIND_CT, False, _B["computed_torque"], ("Kp", "Kd", "model_scale"), _E,
+                                tunable=(_KP, _KD)),
     "adaptive": KindInfo(KIND_ADAPTIVE, False, _B["adaptive"],
-                         ("Kd", "model_scale", "gravity_compensation", "adaptive_regressor"), _E),
-    "dob": KindInfo(KIND_DOB, True, _B["dob"], ("Kp", "Kd", "model_scale", "dob_time_constant"), _E),
-    "afb_classic": KindInfo(KIND_AFB, True, _B["afb_classic"], _PD_KEYS + ("Ka",), _E),
+                         ("Kd", "model_scale", "gravity_compensation", "adaptive_regressor"), _E,
+                         tunable=(_KD, _decade("Gamma1", 20.0, 14.0), _decade("Upsilon", 20.0, 20.0, 20.0, 20.0))),
+    "dob": KindInfo(KIND_DOB, True, _B["dob"], ("Kp", "Kd", "model_scale", "dob_time_constant"), _E,
+                    tunable=(_KP, _KD, _decade("dob_time_constant", 0.03))),
+    "afb_classic": KindInfo(KIND_AFB, True, _B["afb_classic"], _PD_KEYS + ("Ka", "afb_compensated"), _E,
+                            tunable=(_KP, _KD, _decade("Ka", 4.9, 1.57))),
 }
 
 
@@ -85,7 +102,7 @@ _HYBRID_KEYS = ("Gamma1", "Gamma2", "Lambda", "K1", "K2", "Upsilon", "kappa", "d
                 "memory_leak", "phi_min", "phi_max", "alpha", "alpha_margin", "period")
 _REPETITIVE_KEYS = ("Gamma1", "Gamma2", "Lambda", "K1", "kappa", "delta0", "delta1", "anti_windup", "q_filter_hz",
                     "memory_leak", "alpha", "alpha_margin", "period")
-_RULE_KEYS = ("Gamma1", "Gamma2", "Lambda", "kappa", "delta0")
+_RULE_KEYS = ("Gamma1", "Gamma2", "Lambda", "K1", "kappa", "delta0")
 
 
 def kind_keys(kind: str) -> set[str]:
@@ -100,14 +117,15 @@ def kind_keys(kind: str) -> set[str]:
     return {"params", "model_scale", "period"}
 
 
-def baseline_gains(Gamma1: np.ndarray, Gamma2: np.ndarray, Lambda: np.ndarray, kappa: float,
+def baseline_gains(Gamma1: np.ndarray, Gamma2: np.ndarray, Lambda: np.ndarray, K1: np.ndarray, kappa: float,
                    delta0: float) -> dict[str, np.ndarray]:
     """The baselines' default gains: the hybrid law's linear feedback at ‖Z‖ = 0 (docs/controllers.md).
 
-    The hybrid law applies (Λ + κδ0²) r_h with r_h = ė + Γ1 e + Γ2 ∫e (eq 14, 21), so Kd = Λ + κδ0²
+    Within one tick the hybrid law applies (Λ + κδ0²) r_h (eq 21) plus the learning term's K1 r_h (eq 22:
+    ϑ̂ = sat(ϑ̂(t − T)) + K1 r_h + K2 ë), with r_h = ė + Γ1 e + Γ2 ∫e (eq 14), so Kd = Λ + κδ0² + K1
     [N·m·s/rad], Kp = Kd Γ1 [N·m/rad], Ki = Kd Γ2 [N·m/(rad·s)].
     """
-    kd = np.asarray(Lambda, dtype=float) + kappa * delta0**2
+    kd = np.asarray(Lambda, dtype=float) + kappa * delta0**2 + np.asarray(K1, dtype=float)
     return {"Kd": kd, "Kp": kd * np.asarray(Gamma1, dtype=float), "Ki": kd * np.asarray(Gamma2, dtype=float)}
 
 
@@ -133,6 +151,7 @@ class BaselineLaw(TorqueLimited):
     dob_time_constant: float
     gravity_compensation: bool = True
     adaptive_regressor: str = "property4"
+    afb_compensated: bool = True
     kind: int = field(init=False)
     reads_acceleration: bool = field(init=False)
 
@@ -157,7 +176,7 @@ class BaselineLaw(TorqueLimited):
             raise UserError(f"controller.dob_time_constant: must be positive, got {self.dob_time_constant!r}")
         g[B_TQ] = self.dob_time_constant
         self.gains = g
-        self.scal = nominal_scalars(self.nominal, self.dt, self.gravity_compensation)
+        self.scal = nominal_scalars(self.nominal, self.dt, self.gravity_compensation, self.afb_compensated)
         self.int_e = np.zeros(n)
         self.mem = np.zeros((2, n))
         adaptive = self.kind == KIND_ADAPTIVE
@@ -276,8 +295,61 @@ class UserLaw(TorqueLimited):
         return ""
 
 
-def load_user_controller(spec: str, ctx: ControllerContext, search: Path | None) -> UserLaw:
-    """``"package.module:Name"`` → the built controller; ``search``: a folder tried first (the scenario's)."""
+def tunables(kind: str, search: Path | None = None) -> tuple[Tunable, ...]:
+    """The keys ``pantilt-mj tune`` may set for ``kind``: a built-in kind's declaration, or a user's class
+    attribute ``tunable`` (its keys then name ``[controller.params]`` entries, returned as ``params.KEY``)."""
+    if kind in KINDS:
+        return KINDS[kind].tunable
+    declared = getattr(_user_class(kind, search), "tunable", ())
+    if not all(isinstance(t, Tunable) for t in declared):
+        raise UserError(f"controller.kind: {kind}.tunable must be a tuple of pantilt_mj.control.Tunable")
+    return tuple(Tunable(f"params.{t.key}", t.low, t.high) for t in declared)
+
+
+class _NotImported:
+    """A stand-in for a user's controller that was found but not imported (``validate`` without ``--import``):
+    zero torque, so everything else of the loop can be built and checked."""
+
+    reads_acceleration = False
+
+    def __init__(self, n: int) -> None:
+        self.n = n
+
+    def reset(self) -> None:
+        pass
+
+    def step(self, k: int, est: np.ndarray, des: np.ndarray) -> np.ndarray:
+        return np.zeros(self.n)
+
+
+def find_user_module(spec: str, search: Path | None) -> Path:
+    """The file that ``"package.module:Name"`` would import, found without importing (running) anything.
+
+    Looks in ``search`` (the scenario's folder) first, then on ``sys.path``, the way the import system's
+    path finder does; a package's ``__init__.py`` is located, not run. One-line UserError when not found."""
+    from importlib.machinery import PathFinder
+
+    mod_name, _, cls_name = spec.partition(":")
+    if not mod_name or not cls_name.isidentifier() or not all(p.isidentifier() for p in mod_name.split(".")):
+        raise UserError(f"controller.kind: a user controller is 'package.module:Name', got {spec!r}")
+    locations: list[str] | None = ([str(search)] if search is not None else []) + [p for p in sys.path if p]
+    found = None
+    for part in mod_name.split("."):
+        found = PathFinder.find_spec(part, locations) if locations is not None else None
+        if found is None:
+            break
+        locations = list(found.submodule_search_locations or []) or None
+    if found is None:
+        if mod_name in sys.builtin_module_names:
+            raise UserError(f"controller.kind: {mod_name!r} is a built-in module, not a controller's file")
+        where = f" (looked in {search} and the installed packages)" if search else ""
+        raise UserError(f"controller.kind: no module {mod_name!r}{where}; nothing was imported")
+    origin = found.origin or next(iter(found.submodule_search_locations or []), "")
+    return Path(origin)
+
+
+def _user_class(spec: str, search: Path | None) -> type:
+    """The class ``"package.module:Name"`` names; ``search``: a folder tried first (the scenario's)."""
     mod_name, _, cls_name = spec.partition(":")
     if not mod_name or not cls_name.isidentifier():
         raise UserError(f"controller.kind: a user controller is 'package.module:Name', got {spec!r}")
@@ -297,6 +369,12 @@ def load_user_controller(spec: str, ctx: ControllerContext, search: Path | None)
     cls = getattr(module, cls_name, None)
     if cls is None:
         raise UserError(f"controller.kind: module {mod_name!r} has no {cls_name!r}")
+    return cls
+
+
+def load_user_controller(spec: str, ctx: ControllerContext, search: Path | None) -> UserLaw:
+    """``"package.module:Name"`` → the built controller; ``search``: a folder tried first (the scenario's)."""
+    cls = _user_class(spec, search)
     try:
         impl = cls(ctx)
     except UserError:
@@ -307,3 +385,9 @@ def load_user_controller(spec: str, ctx: ControllerContext, search: Path | None)
         raise UserError(f"controller.kind: {spec} must have reads_acceleration, reset() and step(k, est, des)")
     signals = signals_from(getattr(impl, "signals", ()), ("t",), f"controller.kind: {spec}.signals")
     return UserLaw(impl, ctx.n, ctx.tau_max, signals)
+
+
+def user_controller_unimported(spec: str, ctx: ControllerContext, search: Path | None) -> UserLaw:
+    """``spec`` located (:func:`find_user_module`) but not imported: a zero-torque stand-in in its place."""
+    find_user_module(spec, search)
+    return UserLaw(_NotImported(ctx.n), ctx.n, ctx.tau_max)

@@ -13,7 +13,28 @@ from numba.core.ccallback import CFunc
 from .hybrid import G_TAUMAX, TorqueLimited
 from .signals import Signal
 
-__all__ = ["KindInfo", "KernelLaw"]
+__all__ = ["KindInfo", "KernelLaw", "Tunable"]
+
+
+@dataclass(frozen=True)
+class Tunable:
+    """A ``[controller]`` key the tuner may set (``pantilt-mj tune``), drawn log-uniform in [low, high].
+
+    ``low``/``high``: one entry per joint for a per-joint key (pan, tilt), one for a scalar key, four for
+    ``Upsilon`` (J entries then Fs entries), in the key's own unit (scenarios/README.md). A user's controller
+    declares its own as a class attribute ``tunable`` of these, with keys of its ``[controller.params]``.
+    """
+
+    key: str
+    low: tuple[float, ...]
+    high: tuple[float, ...]
+
+    def names(self) -> list[str]:
+        """The study's parameter names: ``Kp.pan``, ``Kp.tilt``; ``Upsilon.0`` … ; a scalar key's own name."""
+        if len(self.low) == 1:
+            return [self.key]
+        labels = ("pan", "tilt") if len(self.low) == 2 else tuple(str(i) for i in range(len(self.low)))
+        return [f"{self.key}.{x}" for x in labels]
 
 
 @dataclass(frozen=True)
@@ -21,7 +42,8 @@ class KindInfo:
     """A built-in kind: its kernel's variant (``kind``) and C entry (:func:`pantilt_mj.control.kernel.kernel_entry`),
     whether it reads q̂̈, the signals it records, its own ``[controller]`` keys, and (for a kind added with
     :func:`pantilt_mj.control.base.register_kind`, or in its own module) ``build(ctx, keys)`` → its controller (a :class:`KernelLaw`); ``keys`` maps each of
-    its keys to the scenario's value (Kp, Kd, Ki as (n,) arrays, the gain rule's where not given)."""
+    its keys to the scenario's value (Kp, Kd, Ki as (n,) arrays, the gain rule's where not given); ``tunable``:
+    the keys ``pantilt-mj tune`` may set with their ranges (docs/controllers.md, "Tunable keys")."""
 
     kind: int
     reads_acceleration: bool
@@ -29,6 +51,7 @@ class KindInfo:
     keys: tuple[str, ...]
     entry: CFunc
     build: Callable[[Any, dict[str, Any]], "KernelLaw"] | None = None  # (ControllerContext, keys)
+    tunable: tuple[Tunable, ...] = ()
 
     @property
     def signal(self) -> str:

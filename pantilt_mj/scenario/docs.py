@@ -20,8 +20,8 @@ from pydantic.fields import FieldInfo
 from pydantic_core import PydanticUndefined
 
 from ..sim import events as ev
-from .schema import (Attribution, AttributionStep, Check, Compare, Controller, Encoder, Expect, Observer, Plant,
-                     Scenario, Simulation, Trajectory, Variant)
+from .schema import (Attribution, AttributionStep, Check, Compare, Controller, Encoder, Expect, Nominal, Observer,
+                     Plant, Scenario, Simulation, Trajectory, Variant)
 
 __all__ = ["render", "main"]
 
@@ -233,6 +233,18 @@ def render() -> str:
         "from any folder); run several (`pantilt-mj compare scenarios/*.toml`) for the robustness table",
         "(docs/robustness.md). `--check` asserts the file's `[expect]`.",
         "",
+        "**A scenario file can run code.** `controller.kind = \"package.module:Name\"` imports that module (the",
+        "scenario's folder first, then the installed packages) when the scenario is run, compared, swept or",
+        "plant-checked: treat a scenario file from someone else like a Python file from them, and read it (and the",
+        "`.py` files beside it) before running it. `pantilt-mj validate` only locates the module's file and",
+        "imports nothing (`validate --import` imports it and builds the class); a command refused for its inputs",
+        "or outputs imports nothing either.",
+        "",
+        "Names become folder names: `name` and every `[variants.NAME]` are 1 to 64 letters, digits, `_`, `-` or",
+        "`.`, not starting with a dot (a file's stem, the default name, too). Results land only inside `--out`:",
+        "nothing is written or deleted through a symbolic link below it, and one command at a time writes",
+        "`OUT/<scenario>/` (a second is refused, exit 2, naming the holder).",
+        "",
         "## A complete example",
         "",
         "Every key is optional; the comments say what each means. The sections below list every key.",
@@ -250,7 +262,8 @@ def render() -> str:
         *_table(Scenario, skip=("path", "text")),
         "",
     ]
-    sections = [("simulation", Simulation), ("plant", Plant), ("trajectory", Trajectory), ("encoder", Encoder),
+    sections = [("simulation", Simulation), ("plant", Plant), ("nominal", Nominal), ("trajectory", Trajectory),
+                ("encoder", Encoder),
                 ("observer", Observer), ("controller", Controller)]
     for name, model in sections:
         out += [f"## `[{name}]`", "", _doc(model), "", *_table(model), ""]

@@ -22,6 +22,7 @@ from pydantic import AliasChoices, BaseModel, ConfigDict, Field, ValidationError
 
 from ..control.hybrid import LawConfig
 from ..errors import ScenarioError, UserError
+from ..names import NAME_RULE, name_problem, shown
 from ..sensing.encoder import EncoderConfig
 from ..sensing.observer import ObserverConfig
 from ..sim.events import EVENT_KINDS, Event, timeline_problem
@@ -74,25 +75,40 @@ class Simulation(_Section):
         "compiled", description="how the control tick runs: compiled (numba callback, no Python per physics step) "
         "or python (the reference engine; same record to the bit); --engine overrides it (docs/engine.md)")
 
+    @model_validator(mode="after")
+    def _one_tick(self) -> "Simulation":
+        if self.duration * self.control_rate < 1:
+            raise ValueError(f"@duration: shorter than one control tick ({1 / self.control_rate:g} s), "
+                             f"got {self.duration:g}")
+        return self
 
-class Plant(_Section):
-    """The MJCF plant and parameter overrides (models/README.md lists the defaults)."""
+
+class _ModelKeys(_Section):
+    """The model file and the parameters the analytic model of eq (5)-(6) holds."""
 
     model: str | None = Field(None, description="MJCF path, relative to the scenario file; default models/pan_tilt.xml")
     J: PerJoint | None = Field(None, description="motor inertia (joint armature), kg·m², per joint")
     Fs: PerJoint | None = Field(None, description="static friction (frictionloss), N·m, per joint")
     Fv: PerJoint | None = Field(None, description="viscous friction (damping), N·m·s/rad, per joint")
-    torque_limit: PerJoint | None = Field(None, description="actuator limit (ctrlrange), N·m, per joint")
     m1: float | None = Field(None, gt=0, description="pan disk mass, kg")
     m2: float | None = Field(None, gt=0, description="tilt rod mass, kg")
     l1: float | None = Field(None, gt=0, description="pan radius (tilt pivot), m")
     l2: float | None = Field(None, gt=0, description="tilt rod length, m")
+
+    def overrides(self) -> dict[str, object]:
+        return {k: v for k, v in self.model_dump(exclude={"model", "q0"}).items() if v is not None}
+
+
+class Plant(_ModelKeys):
+    """The MJCF plant and parameter overrides (models/README.md lists the defaults)."""
+
+    torque_limit: PerJoint | None = Field(None, description="actuator limit (ctrlrange), N·m, per joint")
     q0: list[float] | None = Field(None, min_length=2, max_length=2, description="initial joint angles, rad; default q_d(0)")
     timestep: float | None = Field(None, gt=0, description="physics step, s (default 0.0005); the control period must be a whole number of steps")
     solreffriction: list[float] | None = Field(
-        None, min_length=2, max_length=2, description="dry-friction constraint [time constant s, damping ratio], every joint (default 0.001 1; MuJoCo raises the time constant to at least 2 × timestep)")
+        None, min_length=2, max_length=2, description="dry-friction constraint [time constant s, damping ratio], every joint (default 0.001, 1; MuJoCo raises the time constant to at least 2 × timestep)")
     solimpfriction: list[float] | None = Field(
-        None, min_length=3, max_length=5, description="dry-friction impedance, MuJoCo's solimp [dmin, dmax, width, midpoint, power] of the friction constraint, every joint: 0 < dmin, dmax < 1, width > 0, dimensionless (default 0.99 0.999 0.001 0.5 2)")
+        None, min_length=3, max_length=5, description="dry-friction impedance, MuJoCo's solimp [dmin, dmax, width, midpoint, power] of the friction constraint, every joint: 0 < dmin, dmax < 1, width > 0, dimensionless (default 0.99, 0.999, 0.001, 0.5, 2)")
     noslip_iterations: int | None = Field(None, ge=0, description="MuJoCo's noslip post-solver iterations on the friction constraints (default 0: off)")
     stiffness: PerJoint | None = Field(
         None, description="drive stiffness k between rotor and link, N·m/rad, > 0, per joint (a two-mass joint; default none: rigid)")
@@ -109,8 +125,15 @@ class Plant(_Section):
     cogging_periods: PerJoint | None = Field(
         None, description="cogging periods N per joint revolution, a whole number ≥ 1 where A > 0, per joint")
 
-    def overrides(self) -> dict[str, object]:
-        return {k: v for k, v in self.model_dump(exclude={"model", "q0"}).items() if v is not None}
+
+class Nominal(_ModelKeys):
+    """The controller's model of the plant (docs/controllers.md, "what a controller knows"): the model file's
+    parameters with these overrides, what a designer believes; each key defaults to the file's value.
+    ``[plant]`` overrides, events and a sweep's ``plant_perturbation`` change the plant only; every controller
+    reads this model × ``controller.model_scale``."""
+
+    model: str | None = Field(None, description="MJCF path the model is read from, relative to the scenario file; "
+                              "default plant.model's file (models/pan_tilt.xml)")
 
 
 class Trajectory(_Section):
@@ -153,18 +176,22 @@ class Controller(_Section):
                       "adaptive, dob, afb_classic, or a user's controller 'package.module:Name' (found beside the "
                       "scenario file or installed)")
     Kp: PerJoint | None = Field(None, description="baselines: proportional gain, N·m/rad (default Kd·Gamma1)")
-    Kd: PerJoint | None = Field(None, description="baselines: derivative gain, N·m·s/rad (default Lambda + kappa·delta0²)")
+    Kd: PerJoint | None = Field(None, description="baselines: derivative gain, N·m·s/rad (default Lambda + "
+                                "kappa·delta0² + K1)")
     Ki: PerJoint | None = Field(None, description="pid: integral gain, N·m/(rad·s) (default Kd·Gamma2)")
-    Ka: PerJoint | None = Field(None, description="afb_classic: acceleration feedback gain, kg·m² (default the "
-                                "nominal inertia at q = 0)")
-    model_scale: float = Field(1.0, gt=0, description="baselines: the nominal model is the plant's parameters "
-                               "(masses, inertias, friction) times this factor (model error; default 1: exact)")
+    Ka: PerJoint | None = Field(None, description="afb_classic: acceleration feedback gain, kg·m² (default J_n, "
+                                "the nominal inertia at q = 0)")
+    afb_compensated: bool = Field(True, description="afb_classic: the compensated form τ = (J_n + K_a) a_ref − K_a q̂̈ "
+                                  "+ Ĝ + F̂, a_ref = q̈_d + (Kd ė + Kp e)/J_n (default true); false: the "
+                                  "uncompensated PD + Ĝ + K_a (q̈_d − q̂̈)")
+    model_scale: float = Field(1.0, gt=0, description="the controller's model is [nominal]'s parameters (masses, "
+                               "inertias, friction) times this factor (model error on top of [nominal]; default 1)")
     gravity_compensation: bool = Field(True, description="pd, afb_classic, adaptive: add Ĝ(q̂) of the nominal "
                                        "model (default true)")
     adaptive_regressor: Literal["property4", "full"] = Field(
         "property4", description="adaptive: Slotine-Li's regressor, Property 4's [diag(q̈_r) diag(sgn q̇_r)] with "
-        "Φ̂(0) = 0 and Ĝ from the nominal model, or the full eq (5)-(6) regressor (11 parameters, Φ̂(0) the "
-        "nominal model's)")
+        "Φ̂(0) = 0 and Ĝ from the nominal model, or the full eq (5)-(6) regressor (9 identifiable parameters, "
+        "Φ̂(0) the nominal model's)")
     dob_time_constant: float | None = Field(None, gt=0, description="dob: time constant of the Q-filter on the "
                                             "disturbance estimate, s (default 2·observer.eps2)")
     params: dict[str, object] | None = Field(None, description="a user's controller: its own table, passed as "
@@ -326,10 +353,12 @@ def _default_variants() -> dict[str, Variant]:
 class Scenario(_Section):
     """A whole scenario file."""
 
-    name: str = Field("", description="short name; default the file's stem")
+    name: str = Field("", description=f"short name, the results' folder OUT/<name>/: {NAME_RULE}; default the "
+                      "file's stem")
     description: str = Field("", description="what the experiment asks")
     simulation: Simulation = Field(default_factory=Simulation)
     plant: Plant = Field(default_factory=Plant)
+    nominal: Nominal = Field(default_factory=Nominal)
     trajectory: Trajectory = Field(default_factory=Trajectory)
     encoder: Encoder = Field(default_factory=Encoder)
     observer: Observer = Field(default_factory=Observer)
@@ -346,11 +375,35 @@ class Scenario(_Section):
     path: Path | None = Field(None, exclude=True, description="(set by the loader)")
     text: str = Field("", exclude=True, description="(set by the loader)")
 
+    @field_validator("name")
+    @classmethod
+    def _name(cls, v: str) -> str:
+        problem = name_problem(v) if v else ""
+        if problem:
+            raise ValueError(problem)
+        return v
+
+    @field_validator("variants")
+    @classmethod
+    def _variant_names(cls, v: dict[str, Variant]) -> dict[str, Variant]:
+        for name in v:
+            problem = name_problem(name)
+            if problem:
+                raise ValueError(f"variant name {shown(name)} {problem}")
+        return v
+
     def model_path(self) -> Path | None:
         if self.plant.model is None:
             return None
         base = self.path.parent if self.path else Path.cwd()
         return (base / self.plant.model).resolve()
+
+    def nominal_model_path(self) -> Path | None:
+        """The MJCF the controller's model is read from: ``nominal.model``, else ``plant.model``'s."""
+        if self.nominal.model is None:
+            return self.model_path()
+        base = self.path.parent if self.path else Path.cwd()
+        return (base / self.nominal.model).resolve()
 
     def pick_variant(self, variant: str | None) -> str:
         """``variant``, or the first when None; a one-line ``--variant`` error when the scenario has no such variant."""
@@ -454,14 +507,26 @@ def _did_you_mean(raw_loc: tuple) -> str:
 
 
 def _format(err: ValidationError) -> str:
-    errors = err.errors()
-    # an unknown key first: a misspelt key is also reported as the right one missing
-    errors.sort(key=lambda x: x["type"] != "extra_forbidden")
-    e = errors[0]
+    """The first problem of a validation error, as one line naming its key."""
+    return _problems(err)[0]
+
+
+def _problems(err: ValidationError) -> list[str]:
+    """Every problem of a validation error, one line each naming its key (an unknown key first: a misspelt key is
+    also reported as the right one missing)."""
+    errors = sorted(err.errors(), key=lambda x: x["type"] != "extra_forbidden")
+    groups: dict[tuple, list[dict]] = {}
+    for e in errors:
+        groups.setdefault(tuple(_loc(e)), []).append(e)
+    return [_problem(same) for same in groups.values()]
+
+
+def _problem(same: list[dict]) -> str:
+    """One line for the errors pydantic reports at one location (several for a union's alternatives)."""
+    e = same[0]
     parts = _loc(e)
     loc = ".".join(parts)
     msg = e["msg"].removeprefix("Value error, ")
-    same = [x for x in errors if _loc(x) == parts]
     if len(same) > 1:  # a union (e.g. "trajectory" or a number): report the alternative that came closest
         specific = [x for x in same if x["type"] not in _ALTERNATIVE]
         if specific:
@@ -529,9 +594,14 @@ def scenario_from_dict(raw: dict, path: Path, text: str = "") -> Scenario:
     try:
         sc = Scenario(**raw)
     except ValidationError as exc:
-        raise ScenarioError(f"{path}: {_format(exc)}") from None
+        problems = [f"{path}: {m}" for m in _problems(exc)]
+        raise ScenarioError(problems[0], problems) from None
     sc.path, sc.text = path, text
     if not sc.name:
+        problem = name_problem(path.stem)
+        if problem:
+            raise ScenarioError(f"{path}: name: the default, the file's stem {shown(path.stem)}, {problem}; "
+                                "set name = \"...\"")
         sc.name = path.stem
     if isinstance(sc.expect.status, dict):
         for name in sc.expect.status:
@@ -561,6 +631,9 @@ def scenario_from_dict(raw: dict, path: Path, text: str = "") -> Scenario:
     mp = sc.model_path()
     if mp is not None and not mp.is_file():
         raise ScenarioError(f"{path}: plant.model: file not found, got {sc.plant.model!r}")
+    mp = sc.nominal_model_path()
+    if sc.nominal.model is not None and not mp.is_file():
+        raise ScenarioError(f"{path}: nominal.model: file not found, got {sc.nominal.model!r}")
     return sc
 
 
