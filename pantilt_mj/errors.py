@@ -6,6 +6,8 @@ other exception is a bug and may show a traceback.
 
 from __future__ import annotations
 
+import errno
+
 
 class UserError(Exception):
     """Bad input from a user: a scenario file, a CLI flag or a model file."""
@@ -17,3 +19,19 @@ class ModelError(UserError):
 
 class ScenarioError(UserError):
     """A scenario file that does not validate."""
+
+
+class DiskFull(UserError):
+    """A write that failed for want of room: a full disk, a quota, a file size limit (``ulimit -f``)."""
+
+
+#: errno values that mean "no room", and how a one-line error says each
+NO_ROOM = {errno.EFBIG: "file too large (file size limit)", errno.ENOSPC: "no space left on device",
+           errno.EDQUOT: "disk quota exceeded"}
+
+
+def no_room(exc: BaseException) -> str:
+    """The reason when ``exc`` is a write that failed for want of room (EFBIG, ENOSPC, EDQUOT), else ``""``."""
+    if isinstance(exc, DiskFull):
+        return str(exc)
+    return NO_ROOM.get(getattr(exc, "errno", None) or 0, "") if isinstance(exc, OSError) else ""

@@ -12,6 +12,7 @@ from pantilt_mj.cli.app import main
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER = str(ROOT / "scenarios" / "paper.toml")
+SEEDS = str(ROOT / "sweeps" / "seeds.toml")
 
 CASES = [
     # (argv, needle); "{out}" is a fresh folder, "{file}" an existing plain file
@@ -39,13 +40,28 @@ CASES = [
     (["view", "{file}"], "not a Rerun recording"),
     (["screenshot", "{file}", "{out}/x.png"], "not a Rerun recording"),
     (["screenshot", "{rrd}", "{out}/x.jpg"], "must end in .png"),
-    (["screenshot", "{rrd}", "{out}/x.png", "--width", "0"], "--width: must be a positive integer, got '0'"),
+    (["screenshot", "{rrd}", "{out}/x.png", "--width", "0"], "--width: must be a whole number of pixels from 1 to 8192, got '0'"),
     (["estimators", "--duration", "2"], "--duration: must be a number of seconds above 3"),
     (["estimators", "--counts-per-rev", "-5"], "--counts-per-rev: must be a positive integer"),
     (["estimators", "--noise-counts", "-1"], "--noise-counts: must be a non-negative number"),
     (["plant", "--model", "{out}/nope.xml"], "nope.xml: model file not found"),
     (["gains", "nope"], "nope: scenario file not found"),
     (["frobnicate"], "invalid choice"),
+    # issue 23: sizes and addresses that used to end in a traceback
+    (["linear", PAPER, "--z-norm", "1e308"], "--z-norm: must be a number from 0 to 1e+06 or 'run'"),
+    (["linear", PAPER, "--delay-ticks", "1000000"], "--delay-ticks: must be a whole number of ticks from 0 to 1000"),
+    (["linear", PAPER, "--duration", "1e9"], "--duration: must be a positive number of seconds up to 3600"),
+    (["plant-check", PAPER, "--duration", "1e12"], "--duration: must be a positive number of seconds up to 3600"),
+    (["estimators", "--duration", "1e12"], "--duration: must be a number of seconds above 3, up to 3600"),
+    (["screenshot", "{rrd}", "{out}/x.png", "--width", "100000"], "--width: must be a whole number of pixels"),
+    (["sweep", SEEDS, "--scheduler", "not a url"], "--scheduler: not a Dask scheduler address"),
+    (["sweep", SEEDS, "--scheduler", "http://127.0.0.1:80"], "--scheduler: not a Dask scheduler address"),
+    (["sweep", SEEDS, "--out", "/"], "--out: / cannot be a sweep store"),
+    (["sweep", SEEDS, "--repair"], "--repair: only with --resume"),
+    (["plot", "{file}", "{out}/" + "n" * 300 + ".png"], "cannot"),
+    (["run", PAPER, "--out", "{out}/" + "n" * 300], "File name too long"),
+    (["run", PAPER, "--out", "{out}/" + "d/" * 2100], "too long"),
+
 ]
 
 

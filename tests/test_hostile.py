@@ -285,3 +285,193 @@ def test_a_refused_compare_imports_nothing(tmp_path, capsys):
     assert main(["compare", str(f), "--out", str(out), "--no-record", "--no-progress"]) == 2
     assert "exists (use --force" in _one_line(capsys)
     assert not (tmp_path / "IMPORTED").exists()
+
+
+# -- 5. stores that survive damage ---------------------------------------------------------------------
+
+def _synthetic_store(tmp_path: Path, seeds: int = 4) -> tuple[Path, Path]:
+    """A complete store of synthetic rows (paper, 2 points × ``seeds`` seeds × 2 variants) and its sweep file."""
+    from pantilt_mj.sweep.spec import load_sweep
+    from pantilt_mj.sweep.store import open_store
+
+    sw = tmp_path / "s.toml"
+    sw.write_text(f'base = "{PAPER}"\nvariants = ["afb", "no_afb"]\nseeds = {seeds}\n'
+                  '[[axes]]\nkey = "simulation.duration"\nvalues = [0.2, 0.3]\n')
+    sweep = load_sweep(sw)
+    store = open_store(tmp_path / "store", sweep, resume=False, force=False)
+    for p in sweep.points:
+        for i, v in enumerate(sweep.variants):
+            store.add({"point": p.point, "seed": p.seed, "variant": v, **p.values, "status": "completed",
+                       "reason": "", **{f"{ax}_{c}": 0.1 * (1 + i) * (1 + p.seed) for ax in ("pan", "tilt")
+                                       for c in ("worst_e_deg", "rms_e_deg", "rms_tau")}})
+        store.flush()  # one part file per point
+    return store.close(), sw
+
+
+def test_a_stray_file_and_a_truncated_part_are_skipped_named_and_counted(tmp_path, capsys):
+    import pyarrow.parquet as pq
+
+    out, _ = _synthetic_store(tmp_path)
+    parts = sorted((out / "rows").glob("part-*.parquet"))
+    lost = pq.read_metadata(parts[0]).num_rows
+    parts[0].write_bytes(parts[0].read_bytes()[:100])  # truncated
+    (out / "rows" / "notes.txt").write_text("a stray file")
+    assert main(["sweep-report", str(out)]) == 0
+    printed = capsys.readouterr().out
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["rows"] == 16 - lost and rep["rows_expected"] == 16 and not rep["complete"]
+    assert rep["damage"].startswith("2 unreadable files in rows/ skipped") and parts[0].name[:30] in rep["damage"]
+    assert "damaged store: 2 unreadable files" in printed
+
+
+def test_resume_of_a_damaged_store_is_refused_and_repair_sets_it_aside(tmp_path, capsys):
+    from pantilt_mj.sweep.spec import load_sweep
+    from pantilt_mj.sweep.store import open_store, read_manifest
+
+    import pyarrow.parquet as pq
+
+    out, sw = _synthetic_store(tmp_path)
+    parts = sorted((out / "rows").glob("part-*.parquet"))
+    lost, copied = (pq.read_metadata(p).num_rows for p in parts[:2])
+    (out / "rows" / "part-copy.parquet").write_bytes(parts[1].read_bytes())  # a second writer's duplicate rows
+    parts[0].write_bytes(b"PAR1 garbage")
+    assert main(["sweep", str(sw), "--out", str(out), "--resume"]) == 2
+    err = _one_line(capsys)
+    assert "damaged store: 1 unreadable file in rows/ skipped" in err and f"{copied} duplicate row" in err
+    assert "--resume --repair" in err
+    store = open_store(out, load_sweep(sw), resume=True, force=False, repair=True)
+    assert "repaired" in capsys.readouterr().err
+    assert len(store.done) == 16 - lost  # the duplicates once; the unreadable file's rows are to be run again
+    assert (out / "damaged" / parts[0].name).read_bytes() == b"PAR1 garbage"  # set aside, not deleted
+    store.close()
+    assert main(["sweep-report", str(out)]) == 0
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["rows"] == 16 - lost and not rep["damage"] and read_manifest(out)["rows_done"] == 16 - lost
+
+
+def test_resume_of_a_store_of_another_version_needs_allow_version_change(tmp_path, capsys):
+    from pantilt_mj.sweep.spec import load_sweep
+    from pantilt_mj.sweep.store import open_store, read_manifest
+
+    out, sw = _synthetic_store(tmp_path)
+    m = read_manifest(out)
+    m["git_commit"] = "0" * 40
+    (out / "manifest.json").write_text(json.dumps(m))
+    assert main(["sweep", str(sw), "--out", str(out), "--resume"]) == 2
+    assert "written by git commit 0000000000" in _one_line(capsys)
+    store = open_store(out, load_sweep(sw), resume=True, force=False, allow_version_change=True)
+    store.close()
+    assert read_manifest(out)["resumed_with"][0]["git_commit"] != "0" * 40
+
+
+def test_a_full_disk_writing_rows_is_one_line_leaves_no_part_and_the_rows_rerun(tmp_path, monkeypatch):
+    import errno
+
+    from pantilt_mj.errors import DiskFull
+    from pantilt_mj.sweep import store as store_mod
+    from pantilt_mj.sweep.spec import load_sweep
+    from pantilt_mj.sweep.store import open_store
+
+    out, sw = _synthetic_store(tmp_path)
+    (out / "rows" / sorted(p.name for p in (out / "rows").iterdir())[0]).unlink()  # point 0's rows to redo
+    store = open_store(out, load_sweep(sw), resume=True, force=False)
+    before = sorted(p.name for p in (out / "rows").iterdir())
+
+    def full(*a, **k):
+        raise OSError(errno.ENOSPC, "No space left on device")
+    monkeypatch.setattr(store_mod.pq, "write_table", full)
+    store.add({"point": 0, "seed": 0, "variant": "afb", "status": "completed", "reason": ""})
+    with pytest.raises(DiskFull, match="cannot write 1 rows: no space left on device") as exc:
+        store.flush()
+    assert "\n" not in str(exc.value)
+    assert sorted(p.name for p in (out / "rows").iterdir()) == before  # no half-written or hidden file
+    assert (0, "afb", 0) not in store.done  # retried on the next --resume
+
+
+def test_a_full_disk_in_a_worker_is_not_a_stored_failed_row(tmp_path, monkeypatch):
+    import errno
+
+    import pantilt_mj.runner
+    from pantilt_mj.sweep.engine import NO_ROOM_KEY, _tasks, run_task
+    from pantilt_mj.sweep.spec import load_sweep
+    from pantilt_mj.sweep.store import open_store
+
+    _, sw = _synthetic_store(tmp_path)
+    sweep = load_sweep(sw)
+    task = next(_tasks(sweep, open_store(tmp_path / "other", sweep, False, False)))
+
+    def full(*a, **k):
+        raise OSError(errno.EFBIG, "File too large")
+    monkeypatch.setattr(pantilt_mj.runner, "run_variant", full)
+    row = run_task(task)
+    assert "file too large" in row[NO_ROOM_KEY].lower() and "status" not in row
+
+
+def test_a_sweep_refused_for_a_full_disk_leaves_no_folder(tmp_path, capsys, monkeypatch):
+    import errno
+
+    from pantilt_mj.output import files as files_mod
+
+    sw = tmp_path / "s.toml"
+    sw.write_text(f'base = "{PAPER}"\nvariants = ["afb", "no_afb"]\nseeds = 1\n')
+    real = files_mod.os.fsync
+
+    def full(fd):
+        raise OSError(errno.ENOSPC, "No space left on device")
+    monkeypatch.setattr(files_mod.os, "fsync", full)
+    assert main(["sweep", str(sw), "--out", str(tmp_path / "runs" / "store")]) == 2
+    monkeypatch.setattr(files_mod.os, "fsync", real)
+    assert "no space left on device" in _one_line(capsys)
+    assert not (tmp_path / "runs").exists()
+
+
+# -- 6. sweep specs that cannot lie --------------------------------------------------------------------
+
+@pytest.mark.parametrize("body, needle", [
+    ('seeds = 3\n[[axes]]\nkey = "simulation.seed"\nvalues = [1, 2, 3]\n',
+     "axes.0.key: 'simulation.seed' is already set by seeds"),
+    ('[[axes]]\nkey = "simulation.seed"\nvalues = [1, 2]\n', "axes.0.key: 'simulation.seed' is already set by seeds"),
+    ('[[axes]]\nkey = "observer.eps1"\nvalues = [0.002]\n[[axes]]\nkey = "observer.eps1"\nname = "again"\n'
+     'values = [0.005]\n', "axes.1.key: 'observer.eps1' is already set by axes.0"),
+    ('[[axes]]\nkey = "controller.Upsilon"\nvalues = [[1.0, 1.0, 1.0, 1.0]]\n'
+     '[[axes]]\nkey = "controller.Upsilon.0"\nvalues = [2.0]\n', "axes.1.key: 'controller.Upsilon.0' is already set"),
+    ('plant_perturbation = 0.1\n[[axes]]\nkey = "plant.J"\nvalues = [[0.01, 0.01]]\n',
+     "'plant.J' is already set by plant_perturbation"),
+    ("seeds = true\n", "seeds"),
+    ("seeds = 1e9\n", "seeds"),
+    ("seeds = 0\n", "seeds"),
+    ("seeds = [true]\n", "seeds"),
+    ('seeds = 100\n[[axes]]\nkey = "observer.eps1"\nrange = [0.001, 0.01]\ndistribution = "uniform"\n'
+     'count = 1000\n', "the grid is 200000 runs (points × seeds × variants), above 100000: add --yes"),
+    ('seeds = 1000000000\n', "the grid is 2000000000 runs"),
+    ('seeds = 100000000\n', "above 10000000, more than one sweep's point list can hold"),
+])
+def test_a_sweep_spec_that_would_lie_is_refused(body, needle, tmp_path, capsys):
+    sw = tmp_path / "s.toml"
+    sw.write_text(f'base = "{PAPER}"\nvariants = ["afb", "no_afb"]\n{body}')
+    assert main(["sweep", str(sw), "--out", str(tmp_path / "store")]) == 2
+    assert needle in _one_line(capsys) and not (tmp_path / "store").exists()
+
+
+def test_validating_a_large_grid_is_linear_in_the_axes(tmp_path, monkeypatch):
+    from pantilt_mj.sweep import spec as spec_mod
+
+    built: list[int] = []
+    real = spec_mod._point_scenario
+    monkeypatch.setattr(spec_mod, "_point_scenario", lambda sweep, p: built.append(p.point) or real(sweep, p))
+    sw = tmp_path / "s.toml"
+    sw.write_text(f'base = "{PAPER}"\nvariants = ["afb", "no_afb"]\n'
+                  + "".join(f'[[axes]]\nkey = "observer.eps{k}"\nrange = [0.001, 0.01]\ndistribution = "uniform"\n'
+                            'count = 40\n' for k in (1, 2))
+                  + '[[axes]]\nkey = "controller.kappa"\nvalues = [0.1, 0.2, 0.3, 0.4, 0.5]\n')
+    sweep = spec_mod.load_sweep(sw)
+    assert len(sweep.points) == 40 * 40 * 5 and len(built) == 1 + 39 + 39 + 4  # one per axis value
+
+
+def test_workers_above_the_cores_warn_and_are_capped(capsys):
+    from pantilt_mj.cli.sweep import WORKERS_PER_CORE, _capped_workers
+
+    cores = os.cpu_count() or 1
+    assert _capped_workers(cores) == cores and not capsys.readouterr().err
+    assert _capped_workers(1000 * cores) == WORKERS_PER_CORE * cores
+    assert "warning: --workers" in capsys.readouterr().err

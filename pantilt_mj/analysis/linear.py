@@ -495,6 +495,9 @@ def write_png(axes: dict[str, dict[str, object]], path: Path, title: str) -> Non
     atomic_write_bytes(path, buf.getvalue())
 
 
+MAX_Z_NORM = 1e6  # ||Z|| of eq (21) beyond this makes kappa delta^2 overflow the linearised loop
+
+
 def parse_z_norm(text: str) -> float | str:
     """``--z-norm``: a non-negative number or ``run``."""
     from ..errors import UserError
@@ -505,8 +508,8 @@ def parse_z_norm(text: str) -> float | str:
         v = float(text)
     except ValueError:
         v = float("nan")
-    if not (math.isfinite(v) and v >= 0):
-        raise UserError(f"--z-norm: must be a non-negative number or 'run', got {text!r}")
+    if not (math.isfinite(v) and 0 <= v <= MAX_Z_NORM):
+        raise UserError(f"--z-norm: must be a number from 0 to {MAX_Z_NORM:g} or 'run', got {text[:40]!r}")
     return v
 
 

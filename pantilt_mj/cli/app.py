@@ -91,6 +91,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except MemoryError:  # an allocation no machine holds: input too large, not a bug
+        print("error: out of memory: this needs more memory than there is (a --duration, a grid or a size too "
+              "large?); nothing already written was replaced", file=sys.stderr)
+        return EXIT_USAGE
     except BrokenPipeError:  # output piped into `head` and the like
         sys.stderr.close()
         return 0

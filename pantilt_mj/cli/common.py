@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ..errors import UserError
+from ..names import shown
 from ..output.files import Outputs
 from ..output.lock import Lock
 
@@ -49,15 +50,15 @@ def flag_type(check: Callable[[str], object], what: str) -> Callable[[str], obje
         try:
             return check(text)
         except (ValueError, OverflowError):
-            raise argparse.ArgumentTypeError(f"must be {what}, got {text!r}") from None
+            raise argparse.ArgumentTypeError(f"must be {what}, got {shown(text)}") from None
     parse.__name__ = what
     return parse
 
 
-def int_at_least(lo: int) -> Callable[[str], int]:
+def int_at_least(lo: int, hi: int | None = None) -> Callable[[str], int]:
     def check(text: str) -> int:
         v = int(text)
-        if v < lo:
+        if v < lo or (hi is not None and v > hi):
             raise ValueError
         return v
     return check
@@ -77,6 +78,13 @@ SEED = NON_NEGATIVE_INT
 POSITIVE_INT = flag_type(int_at_least(1), "a positive integer")
 SECONDS = flag_type(float_where(lambda v: v > 0), "a positive number of seconds")
 NON_NEGATIVE = flag_type(float_where(lambda v: v >= 0), "a non-negative number")
+MAX_ANALYSIS_S = 3600.0  # --duration of the analyses (linear, plant-check, estimators): their arrays grow with it
+ANALYSIS_SECONDS = flag_type(float_where(lambda v: 0 < v <= MAX_ANALYSIS_S),
+                             f"a positive number of seconds up to {MAX_ANALYSIS_S:g}")
+MAX_PIXELS = 8192  # a screenshot's side
+PIXELS = flag_type(int_at_least(1, MAX_PIXELS), f"a whole number of pixels from 1 to {MAX_PIXELS}")
+MAX_DELAY_TICKS = 1000  # as simulation.compute_delay_ticks allows
+DELAY_TICKS = flag_type(int_at_least(0, MAX_DELAY_TICKS), f"a whole number of ticks from 0 to {MAX_DELAY_TICKS}")
 
 
 def progress_flag(s: argparse.ArgumentParser) -> None:
@@ -114,8 +122,11 @@ def load(arg: str):  # noqa: ANN202 - a Scenario
 def out_top(args: argparse.Namespace) -> Path:
     """OUT: every scenario's results go to OUT/<scenario>/ (default runs/)."""
     top = Path(args.out) if args.out else Path("runs")
-    if top.exists() and not top.is_dir():
-        raise UserError(f"--out: {top} is a file, not a folder")
+    try:
+        if top.exists() and not top.is_dir():
+            raise UserError(f"--out: {top} is a file, not a folder")
+    except OSError as exc:  # a path too long for the file system
+        raise UserError(f"--out: {shown(str(top), 80)}: {exc.strerror or exc}") from None
     return top
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from ..sensing.encoder import EncoderConfig
-from .common import NON_NEGATIVE, POSITIVE_INT, SEED, add_command, flag_type, float_where
+from .common import MAX_ANALYSIS_S, NON_NEGATIVE, POSITIVE_INT, SEED, add_command, flag_type, float_where
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -17,7 +17,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                    help="encoder counts per revolution (default %(default)s)")
     s.add_argument("--noise-counts", type=NON_NEGATIVE, default=enc.noise_counts, metavar="C",
                    help="standard deviation of the encoder noise, counts (default %(default)g)")
-    s.add_argument("--duration", type=flag_type(float_where(lambda v: v > 3.0), "a number of seconds above 3"),
+    s.add_argument("--duration", type=flag_type(float_where(lambda v: 3.0 < v <= MAX_ANALYSIS_S),
+                                                f"a number of seconds above 3, up to {MAX_ANALYSIS_S:g}"),
                    default=30.0, metavar="S", help="length, s (default 30; the report's window starts at 3 s)")
     s.add_argument("--seed", type=SEED, default=0, metavar="N", help="encoder noise seed (default 0)")
 

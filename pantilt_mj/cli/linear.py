@@ -6,7 +6,7 @@ import argparse
 
 from ..errors import UserError
 from ..output.files import Outputs
-from .common import NON_NEGATIVE_INT, SCENARIO_HELP, SECONDS, add_command, load, lock, out_top
+from .common import ANALYSIS_SECONDS, DELAY_TICKS, SCENARIO_HELP, add_command, load, lock, out_top
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -24,9 +24,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                    help="operating point ||Z|| of kappa delta^2 (eq 21), a non-negative number or 'run' (default 0)")
     s.add_argument("--j-hat", metavar="PAN,TILT",
                    help="J^ (kg m^2) to evaluate at, or 'run' (default: the scenario's phi0)")
-    s.add_argument("--delay-ticks", type=NON_NEGATIVE_INT, metavar="N",
+    s.add_argument("--delay-ticks", type=DELAY_TICKS, metavar="N",
                    help="computation delay, ticks (default simulation.compute_delay_ticks, or 0)")
-    s.add_argument("--duration", type=SECONDS, metavar="S",
+    s.add_argument("--duration", type=ANALYSIS_SECONDS, metavar="S",
                    help="length of the run that 'run' values need, s (default: the scenario's)")
 
 

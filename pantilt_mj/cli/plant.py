@@ -6,7 +6,7 @@ import argparse
 
 import numpy as np
 
-from .common import NON_NEGATIVE, SCENARIO_HELP, SECONDS, add_command, load
+from .common import ANALYSIS_SECONDS, NON_NEGATIVE, SCENARIO_HELP, add_command, load
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -24,7 +24,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     s.add_argument("scenario", metavar="SCENARIO", help=SCENARIO_HELP)
     s.add_argument("--variant", metavar="V", help="variant whose torque is replayed (default afb_desired, else the first)")
     s.add_argument("--json", action="store_true", help="print everything (per window, per stop) as JSON")
-    s.add_argument("--duration", type=SECONDS, metavar="S", help="override the run length, s")
+    s.add_argument("--duration", type=ANALYSIS_SECONDS, metavar="S", help="override the run length, s")
     s.add_argument("--speed-seconds", type=NON_NEGATIVE, default=5.0, metavar="S",
                    help="simulated seconds of the closed loop timed per setting (0: skip; default 5)")
 

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
 from ..errors import UserError
+from ..names import check_name, shown
 from .common import EXIT_INTERRUPTED, POSITIVE_INT, add_command, flag_type, lock, progress_flag
 
 
@@ -18,6 +20,9 @@ def _pair(text: str) -> tuple[str, str]:
 
 
 PAIR = flag_type(_pair, "A:B, two variant names")
+
+
+WORKERS_PER_CORE = 4  # --workers is capped at this many per core
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -34,6 +39,13 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                    help="serve the local cluster's Dask dashboard on a loopback port (printed; off by default)")
     s.add_argument("--resume", action="store_true", help="run only the rows the store is missing")
     s.add_argument("--force", action="store_true", help="replace the store (only once the new sweep is complete)")
+    s.add_argument("--repair", action="store_true",
+                   help="with --resume: move unreadable row files to DIR/damaged/, drop duplicate rows, rerun what is "
+                        "missing")
+    s.add_argument("--allow-version-change", action="store_true",
+                   help="with --resume: continue a store written by another pantilt-mj version or commit")
+    s.add_argument("--yes", action="store_true",
+                   help="run a grid above the size limit on points x seeds x variants (docs/sweeps.md)")
     progress_flag(s)
 
     s = add_command(subparsers, "sweep-report", "statistics, verdicts, report.json/.csv/.md and pictures of a store",
@@ -49,6 +61,32 @@ def run(args: argparse.Namespace) -> int:
     return cmd_sweep(args) if args.command == "sweep" else cmd_sweep_report(args)
 
 
+def _check_scheduler(address: str | None) -> None:
+    """--scheduler must look like a Dask scheduler address, tcp://HOST:PORT or tls://HOST:PORT."""
+    if address is None:
+        return
+    from urllib.parse import urlsplit
+
+    try:
+        parts = urlsplit(address)
+        port = parts.port
+    except ValueError:
+        port = None
+    if len(address) > 500 or parts.scheme not in ("tcp", "tls") or not parts.hostname or port is None:
+        raise UserError(f"--scheduler: not a Dask scheduler address like tcp://HOST:8786, got {shown(address)}")
+
+
+def _capped_workers(workers: int | None) -> int | None:
+    """--workers above the core count: a warning; above 4 × cores, capped there (each is a process)."""
+    cores = os.cpu_count() or 1
+    if workers is None or workers <= cores:
+        return workers
+    cap = WORKERS_PER_CORE * cores
+    print(f"warning: --workers {workers} is above the {cores} cores (each worker runs one simulation at a time)"
+          + (f"; capped at {cap}" if workers > cap else ""), file=sys.stderr)
+    return min(workers, cap)
+
+
 def cmd_sweep(args: argparse.Namespace) -> int:
     from ..library import resolve_sweep
     from ..sweep.engine import execute
@@ -57,10 +95,18 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
     if args.workers is not None and args.scheduler:
         raise UserError("--workers: not with --scheduler (the running cluster has its own workers)")
-    sweep = load_sweep(resolve_sweep(args.sweep))  # every point validated before anything runs
-    out = Path(args.out) if args.out else Path("runs") / "sweeps" / Path(args.sweep).stem
+    if (args.repair or args.allow_version_change) and not args.resume:
+        raise UserError(f"--{'repair' if args.repair else 'allow-version-change'}: only with --resume")
+    _check_scheduler(args.scheduler)
+    args.workers = _capped_workers(args.workers)
+    sweep = load_sweep(resolve_sweep(args.sweep), yes=args.yes)  # every axis value validated before anything runs
+    out = Path(args.out) if args.out else Path("runs") / "sweeps" / check_name(Path(args.sweep).stem, "the sweep "
+                                                                                  "file's stem (the store's name)")
+    if not out.resolve().name or out.resolve() == Path.home().resolve():
+        raise UserError(f"--out: {out} cannot be a sweep store (a store is a folder of its own)")
     lock(args, out, "sweep store")
-    store = open_store(out, sweep, resume=args.resume, force=args.force)
+    store = open_store(out, sweep, resume=args.resume, force=args.force, repair=args.repair,
+                       allow_version_change=args.allow_version_change)
     try:
         execute(sweep, store, workers=args.workers, scheduler=args.scheduler, progress=not args.no_progress,
                 dashboard=args.dashboard)

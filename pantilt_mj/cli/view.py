@@ -7,7 +7,7 @@ from pathlib import Path
 
 from ..errors import UserError
 from ..output.files import Outputs
-from .common import POSITIVE_INT, add_command
+from .common import PIXELS, add_command
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -21,8 +21,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     s.add_argument("rrd", metavar="RRD", help="a recording written by run or compare")
     s.add_argument("png", metavar="PNG", help="image to write (an existing file only with --force)")
     s.add_argument("--force", action="store_true", help="replace an existing PNG (only once the new one is complete)")
-    s.add_argument("--width", type=POSITIVE_INT, default=1600, metavar="PX", help="image width, pixels (default 1600)")
-    s.add_argument("--height", type=POSITIVE_INT, default=900, metavar="PX", help="image height, pixels (default 900)")
+    s.add_argument("--width", type=PIXELS, default=1600, metavar="PX", help="image width, pixels (default 1600)")
+    s.add_argument("--height", type=PIXELS, default=900, metavar="PX", help="image height, pixels (default 900)")
 
 
 def run(args: argparse.Namespace) -> int:

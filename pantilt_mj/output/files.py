@@ -42,7 +42,6 @@ For a single file, :func:`atomic_write_bytes` / :func:`atomic_write_text` /
 
 from __future__ import annotations
 
-import errno
 import json
 import os
 import re
@@ -51,7 +50,7 @@ import stat
 from pathlib import Path
 from types import TracebackType
 
-from ..errors import UserError
+from ..errors import DiskFull, UserError, no_room
 
 __all__ = ["Outputs", "partial_path", "temp_path", "atomic_write_bytes", "atomic_write_text", "atomic_write_json",
            "FILE_MODE", "room_problem", "create_exclusive", "link_problem", "alive"]
@@ -146,9 +145,9 @@ def _clean_stale(target: Path) -> None:
 
 
 def _write_error(path: Path, exc: OSError) -> UserError:
-    reason = {errno.EFBIG: "file too large (file size limit)", errno.ENOSPC: "no space left on device",
-              errno.EDQUOT: "disk quota exceeded"}.get(exc.errno or 0, exc.strerror or str(exc))
-    return UserError(f"{path}: cannot write: {reason}; nothing was replaced")
+    room = no_room(exc)
+    return (DiskFull if room else UserError)(f"{_short(path)}: cannot write: {room or exc.strerror or exc}; "
+                                             "nothing was replaced")
 
 
 def room_problem(folder: Path, nbytes: int) -> str:

@@ -8,6 +8,7 @@ variant, one line each, the error on a log scale. The numbers are the
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -25,20 +26,43 @@ def _load(path: Path) -> dict:
         raise UserError(f"{path}: cannot read compare.json: {exc}") from None
 
 
+_KEYS = ("rms_e_deg_per_period", "rms_tau_per_period")
+
+
+def _curves(path: Path, name: str, run: object) -> dict[str, tuple[list[float], list[float]]]:
+    """A variant's per-period RMS e (deg) and RMS τ (N·m) per axis; a one-line UserError naming the key that
+    is missing or malformed (a compare.json edited by hand, truncated or from an older version)."""
+    out = {}
+    for ax in ("pan", "tilt"):
+        a = run.get("axes", {}).get(ax) if isinstance(run, dict) and isinstance(run.get("axes"), dict) else None
+        if not isinstance(a, dict):
+            raise UserError(f"{path}: variants.{name[:40]}.axes.{ax}: missing or not a table")
+        series = []
+        for key in _KEYS:
+            y = a.get(key)
+            if key == "rms_tau_per_period" and y is None:
+                raise UserError(f"{path}: variant {name[:40]!r} has no rms_tau_per_period (made by an older version)")
+            if not (isinstance(y, list) and all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                                                and math.isfinite(x) for x in y)):
+                raise UserError(f"{path}: variants.{name[:40]}.axes.{ax}.{key}: not a list of finite numbers")
+            series.append([float(x) for x in y])
+        out[ax] = (series[0], series[1])
+    return out
+
+
 def learning_curves(compare_json: Path, png: Path, variants: Sequence[str] | None = None,
                     title: str | None = None) -> list[str]:
     """Write the per-period RMS e and RMS τ of ``variants`` (default: all) to ``png``; return the variants drawn."""
     summary = _load(compare_json)
-    runs = summary.get("variants")
+    runs = summary.get("variants") if isinstance(summary, dict) else None
     if not isinstance(runs, dict) or not runs:
         raise UserError(f"{compare_json}: no variants in this compare.json")
     names = list(variants) if variants else list(runs)
     for n in names:
         if n not in runs:
-            raise UserError(f"--variants: {n!r} is not in {compare_json} (has {', '.join(runs)})")
-        if "rms_tau_per_period" not in runs[n]["axes"]["pan"]:
-            raise UserError(f"{compare_json}: variant {n!r} has no rms_tau_per_period (made by an older version)")
-    if not any(runs[n]["axes"][ax]["rms_e_deg_per_period"] for n in names for ax in ("pan", "tilt")):
+            raise UserError(f"--variants: {n[:40]!r} is not in {compare_json} (has {', '.join(runs)[:200]})")
+    curves = {n: _curves(compare_json, n, runs[n]) for n in names}
+    if not any(curves[n][ax][0] for n in names for ax in ("pan", "tilt")):
         raise UserError(f"{compare_json}: no full period in these runs, nothing to plot")
     import matplotlib
 
@@ -48,13 +72,11 @@ def learning_curves(compare_json: Path, png: Path, variants: Sequence[str] | Non
     fig, axs = plt.subplots(2, 2, figsize=(12, 7.5), sharex=True, constrained_layout=True)
     styles = ["-", "--", "-.", ":"]
     for i, n in enumerate(names):
-        m = runs[n]
+        label = runs[n].get("label")
         for col, ax_name in enumerate(("pan", "tilt")):
-            a = m["axes"][ax_name]
-            for row, key in enumerate(("rms_e_deg_per_period", "rms_tau_per_period")):
-                y = a[key]
+            for row, y in enumerate(curves[n][ax_name]):
                 axs[row, col].plot(range(1, len(y) + 1), y, styles[(i // 10) % len(styles)], color=f"C{i % 10}",
-                                   label=m.get("label") or n, lw=1.4)
+                                   label=label if isinstance(label, str) and label else n, lw=1.4)
     for col, ax_name in enumerate(("pan", "tilt")):
         axs[0, col].set_title(f"{ax_name}: RMS e per period")
         axs[0, col].set_ylabel("RMS e (deg)")
@@ -65,7 +87,7 @@ def learning_curves(compare_json: Path, png: Path, variants: Sequence[str] | Non
         for row in range(2):
             axs[row, col].grid(True, which="both", alpha=0.3)
     axs[0, 0].legend(fontsize=8)
-    fig.suptitle(title or f"{summary.get('scenario', '')}: learning curves")
+    fig.suptitle(title or f"{str(summary.get('scenario', ''))[:80]}: learning curves")
     try:
         fig.savefig(png, dpi=110, format="png")
     finally:

@@ -38,13 +38,14 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..errors import UserError
+from ..errors import DiskFull, UserError, no_room
 from ..plant.model import JOINTS
 from .spec import Sweep
 from .store import METRICS, Store
 
 __all__ = ["run_task", "metric_row", "execute", "Executed", "WINDOW_PER_THREAD"]
 
+NO_ROOM_KEY = "_no_room"  # a row's key (never stored) when its run could not write for want of room
 WINDOW_PER_THREAD = 4  # tasks in flight per worker thread: enough to keep workers busy between results
 _RUN_LOCK = threading.Lock()  # mjcb_control is process-global: one run per process at a time
 
@@ -114,8 +115,12 @@ def run_task(task: dict) -> dict:
         row.update(metric_row(vr.metrics))
         if task["record"]:
             _record(vr, Path(task["record"]), {"point": task["point"], **task["values"], **task["plant"]})
-    except UserError as exc:  # the run refused (a value, a user's controller): a failed row, the sweep goes on
-        row.update(status="failed", reason=_one_line(exc))
+    except Exception as exc:
+        if no_room(exc):  # a full disk is no result of the point's: not stored, the next --resume reruns it
+            return row | {NO_ROOM_KEY: _one_line(exc)}
+        if not isinstance(exc, UserError):
+            raise
+        row.update(status="failed", reason=_one_line(exc))  # the run refused (a value, a user's controller)
     row["point_wall_s"] = time.perf_counter() - t0
     return row
 
@@ -269,7 +274,11 @@ def execute(sweep: Sweep, store: Store, workers: int | None = None, scheduler: s
                 break
             ac.add(submit(task))
         for fut in ac:
-            store.add(_row_of(fut, pending.pop(fut.key)))
+            row = _row_of(fut, pending.pop(fut.key))
+            if NO_ROOM_KEY in row:
+                raise DiskFull(f"{store.root}: point {row['point']} [{row['variant']}] seed {row['seed']}: "
+                               f"{row[NO_ROOM_KEY]}; the rows received are kept, --resume runs the others")
+            store.add(row)
             stats.runs += 1
             stats.wall_s = time.perf_counter() - t0
             if bar is not None:

@@ -34,7 +34,7 @@ from ..output.files import atomic_write_bytes
 from ..output.report import write_json
 from ..plant.model import JOINTS
 from .spec import key_unit
-from .store import read_manifest, read_rows
+from .store import read_manifest, scan_rows
 
 __all__ = ["CRITERIA", "compute_report", "format_report", "format_markdown", "print_report", "plot_report",
            "metric_label", "comparisons"]
@@ -81,7 +81,9 @@ class _Rows:
     """The store's rows, indexed by (point, seed) and variant."""
 
     def __init__(self, root: Path, manifest: dict) -> None:
-        table = read_rows(root, manifest)
+        scan = scan_rows(root, manifest)
+        table = scan.table
+        self.damage = scan.damage()  # unreadable files skipped, duplicates dropped: said in the report
         self.cols = {n: table.column(n).to_pylist() for n in table.column_names}
         self.num_rows = table.num_rows
         self.keys = sorted({(p, s) for p, s in zip(self.cols["point"], self.cols["seed"])})
@@ -188,7 +190,7 @@ def compute_report(root: Path, baseline: str | None = None, pairs: list[tuple[st
         "store": str(root), "sweep_file": manifest["sweep_file"], "description": manifest.get("description", ""),
         "baseline": baseline, "rows": rows.num_rows, "rows_expected": manifest["rows_expected"],
         "complete": rows.num_rows >= manifest["rows_expected"], "git_commit": manifest["git_commit"],
-        "version": manifest["version"],
+        "version": manifest["version"], "damage": rows.damage,
         "statistics": {"estimate": "geometric mean of the paired ratios A / B (lower is better)",
                        "confidence": CONFIDENCE, "methods": {
                            "n too small": f"n < {MIN_N}: no interval",
@@ -252,7 +254,8 @@ def _cells(rep: dict):  # noqa: ANN202 - iterator of (a, b, metric, cell)
 def _header(rep: dict) -> list[str]:
     st = rep["statistics"]
     return [f"Sweep {rep['sweep_file']}: {rep['rows']} of {rep['rows_expected']} rows"
-            + ("" if rep["complete"] else " (incomplete: --resume continues)"),
+            + ("" if rep["complete"] else " (incomplete: --resume continues)")
+            + (f"; damaged store: {rep['damage']} (sweep --resume --repair mends it)" if rep.get("damage") else ""),
             f"ratio = geometric mean of A / B paired by {st['paired_by']}, {st['confidence']:.0%} interval: "
             f"{st['methods']['t']}; {st['methods']['BCa']}; {st['methods']['n too small']}; "
             "win = A lower; left out = pairs with a run diverged / failed / missing"]

@@ -47,19 +47,22 @@ from pathlib import Path
 from typing import Annotated, Literal, Union
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, StrictInt, ValidationError, model_validator
 
 from ..errors import ScenarioError, UserError
 from ..plant.model import JOINTS, load_model, read_params
 from ..scenario.schema import Scenario, _format, scenario_from_dict
 
-__all__ = ["Axis", "SweepFile", "Point", "Sweep", "load_sweep", "PERTURBED", "perturbation_columns", "key_unit"]
+__all__ = ["Axis", "SweepFile", "Point", "Sweep", "load_sweep", "MAX_RUNS", "grid_size", "PERTURBED",
+           "perturbation_columns", "key_unit"]
 
 # Plant parameters the perturbation draws, in draw order (per-joint ones per joint).
 PERTURBED = ("J", "Fs", "Fv", "m1", "m2", "l1", "l2")
 _PER_JOINT = ("J", "Fs", "Fv")
 _PERTURB_STREAM = 0x5EED  # the perturbation's random stream, independent of the encoder's and the events'
 _AXES_STREAM = 0xA4E5
+MAX_RUNS = 100_000  # runs (points × seeds × variants) a sweep may have without --yes
+MAX_RUNS_EVER = 10_000_000  # ... and with it (the expanded point list is held in memory, ~1 KB a run)
 
 
 def perturbation_columns() -> list[str]:
@@ -167,8 +170,10 @@ class SweepFile(_Section):
     variants: Annotated[list[str], Field(min_length=1)] | None = Field(
         None, description="variants to run at every point (default: all of the base scenario's)")
     baseline: str = Field("no_afb", description="the variant the others are divided by")
-    seeds: Annotated[int, Field(gt=0)] | Annotated[list[Annotated[int, Field(ge=0)]], Field(min_length=1)] | None = Field(
-        None, description="a count (seeds 0..N-1) or a list; default the base scenario's seed")
+    seeds: Annotated[StrictInt, Field(gt=0)] | Annotated[list[Annotated[StrictInt, Field(ge=0)]],
+                                                         Field(min_length=1)] | None = Field(
+        None, description="a count, a positive integer (seeds 0..N-1), or a list of seeds; default the base "
+        "scenario's seed")
     plant_perturbation: float = Field(0.0, ge=0, lt=1, description="each plant parameter (J, Fs, Fv, m1, m2, l1, l2) "
                                       "drawn uniformly within ± this fraction of nominal, from the point's seed")
     axes_seed: int = Field(0, ge=0, description="seed of the random axes' draws")
@@ -326,8 +331,35 @@ def _plant_overrides(drawn: dict[str, float]) -> dict[str, object]:
     return out
 
 
-def load_sweep(path: str | Path) -> Sweep:
-    """Read a sweep file, validate it and every point's scenario; raise UserError (one line) on any problem."""
+def _check_setters(path: Path, spec: SweepFile) -> None:
+    """No key set twice: an axis on a key that ``seeds`` (simulation.seed), ``plant_perturbation`` (the
+    drawn plant parameters) or another axis already sets, or on a table holding one of those, is an error."""
+    set_by: dict[str, str] = {"simulation.seed": "seeds (every point runs every seed; list them there)"}
+    if spec.plant_perturbation > 0:
+        set_by.update({f"plant.{p}": "plant_perturbation (drawn from the point's seed)" for p in PERTURBED})
+    for i, ax in enumerate(spec.axes):
+        for k in ax.keys:
+            for other, who in set_by.items():
+                if k == other or k.startswith(other + ".") or other.startswith(k + "."):
+                    raise _fail(path, f"axes.{i}.key", f"{k!r} is already set by {who}")
+        set_by.update({k: f"axes.{i}" for k in ax.keys})
+
+
+def grid_size(spec: SweepFile, n_variants: int, n_seeds: int) -> int:
+    """Runs of the sweep: points (the product of the axes' lengths) × seeds × variants."""
+    n = n_seeds * n_variants
+    for ax in spec.axes:
+        n *= len(ax.values) if ax.values is not None else int(ax.count or 0)
+    return n
+
+
+def load_sweep(path: str | Path, yes: bool = False) -> Sweep:
+    """Read a sweep file, validate it and its points' scenarios; raise UserError (one line) on any problem.
+
+    Validation is linear in the axes: the point with every axis at its first value and, for each value
+    of each axis, the point with that value and every other axis at its first are built and checked; a
+    refusal that needs two axes' values together is a failed row. A grid above MAX_RUNS runs needs
+    ``yes`` (``--yes``)."""
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -365,52 +397,79 @@ def load_sweep(path: str | Path) -> Sweep:
     for i, ax in enumerate(spec.axes):
         for k in ax.keys:
             _check_key(path, f"axes.{i}.key", k, schema_view, base_raw)
+    _check_setters(path, spec)
+    n_seeds = 1 if spec.seeds is None else spec.seeds if isinstance(spec.seeds, int) else len(spec.seeds)
+    runs = grid_size(spec, len(variants), n_seeds)
+    if runs > MAX_RUNS_EVER:
+        raise _fail(path, "axes", f"the grid is {runs} runs (points × seeds × variants), above {MAX_RUNS_EVER}, "
+                                  "more than one sweep's point list can hold: split it")
+    if runs > MAX_RUNS and not yes:
+        raise _fail(path, "axes", f"the grid is {runs} runs (points × seeds × variants), above {MAX_RUNS}: "
+                                  "add --yes to run it")
+    seeds = spec.seed_list(base.simulation.seed)
     rng = np.random.default_rng([_AXES_STREAM, spec.axes_seed])
     axis_values = [ax.draw(rng) for ax in spec.axes]
     columns = {ax.column: _column_type(vals) for ax, vals in zip(spec.axes, axis_values)}
-    seeds = spec.seed_list(base.simulation.seed)
+    n_points = math.prod(len(v) for v in axis_values)
+    for r in spec.record:
+        if r >= n_points:
+            raise _fail(path, "record", f"no point {r} (the sweep has {n_points}: 0..{n_points - 1})")
 
+    # one point per value of each axis, every other axis at its first value (itertools.product order:
+    # the last axis varies fastest, so axis i at value j, the others at 0, is point j · stride_i)
+    strides = [math.prod(len(v) for v in axis_values[i + 1:]) for i in range(len(axis_values))]
+    checked = sorted({0} | {j * strides[i] for i, vals in enumerate(axis_values) for j in range(len(vals))})
     points: list[Point] = []
     nominal_cache: dict[str, object] = {}
-    combos = list(itertools.product(*axis_values))
-    first_with: dict[tuple[int, int], int] = {}  # (axis, value index) → the first point that has it
-    for pid, idx in enumerate(itertools.product(*(range(len(v)) for v in axis_values))):
-        for i, j in enumerate(idx):
-            first_with.setdefault((i, j), pid)
-    build_check = sorted(set(first_with.values()) | {0})
-    for pid, combo in enumerate(combos):
-        point_raw = copy.deepcopy(base_raw)
+    for pid, combo in enumerate(itertools.product(*axis_values)):
         values, overrides = {}, {}
         for ax, val in zip(spec.axes, combo):
             for k in ax.keys:
-                _set(point_raw, k, copy.deepcopy(val))
                 overrides[k] = val
             values[ax.column] = json.dumps(val) if columns[ax.column] == "string" else val
-        where = ", ".join(f"{c}={v}" for c, v in values.items()) or "base"
-        try:
-            sc = scenario_from_dict(copy.deepcopy(point_raw), base_path, base_text)
-        except ScenarioError as exc:
-            msg = str(exc).removeprefix(f"{base_path}: ")
-            raise _fail(path, f"point {pid} ({where})", msg) from None
         for s in seeds:
             extra: dict[str, object] = {"simulation.seed": s}
             drawn: dict[str, float] = {}
             if spec.plant_perturbation > 0:
-                key = json.dumps(sc.plant.overrides(), sort_keys=True) + str(sc.model_path())
-                if key not in nominal_cache:
-                    try:
-                        nominal_cache[key] = read_params(load_model(sc.model_path(), sc.plant.overrides()))
-                    except UserError as exc:
-                        raise _fail(path, f"point {pid} ({where})", str(exc)) from None
-                drawn = _perturb(nominal_cache[key], s, spec.plant_perturbation)
+                drawn = _perturb(_nominal(path, nominal_cache, base_raw, base_path, base_text, pid, values,
+                                          overrides), s, spec.plant_perturbation)
                 extra.update({f"plant.{k}": v for k, v in _plant_overrides(drawn).items()})
             points.append(Point(pid, s, values, drawn, overrides | extra))
     sweep = Sweep(path, text, spec, base_path, base_text, base, base_raw, variants, points, columns)
-    _check_builds(sweep, [next(p for p in points if p.point == pid) for pid in build_check])
-    for r in spec.record:
-        if r >= len(combos):
-            raise _fail(path, "record", f"no point {r} (the sweep has {len(combos)}: 0..{len(combos) - 1})")
+    by_id = {p.point: p for p in reversed(points)}  # each point's first seed
+    _check_builds(sweep, [by_id[pid] for pid in checked])
     return sweep
+
+
+def _where(values: dict[str, object]) -> str:
+    return ", ".join(f"{c}={v}" for c, v in values.items()) or "base"
+
+
+def _point_scenario(sweep: Sweep, p: Point) -> Scenario:
+    """The validated scenario of point ``p``; a one-line UserError naming the point."""
+    try:
+        return scenario_from_dict(sweep.scenario_table(p), sweep.base_path, sweep.base_text)
+    except ScenarioError as exc:
+        msg = str(exc).removeprefix(f"{sweep.base_path}: ")
+        raise _fail(sweep.path, f"point {p.point} ({_where(p.values)})", msg) from None
+
+
+def _nominal(path: Path, cache: dict[str, object], base_raw: dict, base_path: Path, base_text: str, pid: int,
+             values: dict[str, object], overrides: dict[str, object]) -> object:
+    """The nominal plant parameters of a point (cached by the point's plant and model keys)."""
+    plant = {k: v for k, v in overrides.items() if k.startswith("plant.")}
+    key = json.dumps(plant, sort_keys=True, default=str)
+    if key not in cache:
+        table = copy.deepcopy(base_raw)
+        for k, v in plant.items():
+            _set(table, k, copy.deepcopy(v))
+        try:
+            sc = scenario_from_dict(table, base_path, base_text)
+            cache[key] = read_params(load_model(sc.model_path(), sc.plant.overrides()))
+        except UserError as exc:
+            raise _fail(path, f"point {pid} ({_where(values)})",
+                        str(exc).removeprefix(f"{base_path}: ")) from None
+    return cache[key]
 
 
 def _check_builds(sweep: Sweep, points: list[Point]) -> None:
@@ -421,11 +480,10 @@ def _check_builds(sweep: Sweep, points: list[Point]) -> None:
     from ..runner import build_loop
 
     for p in points:
-        sc = scenario_from_dict(sweep.scenario_table(p), sweep.base_path, sweep.base_text)
+        sc = _point_scenario(sweep, p)
         for v in sweep.variants:
-            try:
-                build_loop(sc, v, duration=2.0 / sc.simulation.control_rate)
+            try:  # a user's controller module is located, imported only when a worker runs the point
+                build_loop(sc, v, duration=2.0 / sc.simulation.control_rate, user_code=False)
             except UserError as exc:
-                where = ", ".join(f"{c}={x}" for c, x in p.values.items()) or "base"
                 msg = str(exc).removeprefix(f"{sweep.base_path}: ")
-                raise _fail(sweep.path, f"point {p.point} ({where}) [{v}]", msg) from None
+                raise _fail(sweep.path, f"point {p.point} ({_where(p.values)}) [{v}]", msg) from None

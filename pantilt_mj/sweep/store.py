@@ -23,22 +23,25 @@ import json
 import os
 import shutil
 import subprocess
+import sys
 import time
 import uuid
+from dataclasses import dataclass
 from pathlib import Path
 
 import pyarrow as pa
-import pyarrow.dataset as ds
 import pyarrow.parquet as pq
 
 from .. import __version__
-from ..errors import UserError
+from ..errors import DiskFull, UserError, no_room
 from ..plant.model import JOINTS
+from ..output.files import create_exclusive
 from ..output.lock import LOCK_NAME
 from ..output.report import write_json
 from .spec import Sweep, perturbation_columns
 
-__all__ = ["METRICS", "row_schema", "Store", "open_store", "read_rows", "read_manifest", "git_commit"]
+__all__ = ["METRICS", "row_schema", "Store", "open_store", "read_rows", "scan_rows", "Scan", "read_manifest",
+           "git_commit"]
 
 # Per-axis scalar columns ``<axis>_<name>`` taken from a run's metrics.
 METRICS = ("worst_e_deg", "rms_e_deg", "rms_tau", "chatter_tau", "last_period_rms_e_deg",
@@ -88,16 +91,73 @@ def _schema_of(manifest: dict) -> pa.Schema:
     return row_schema(manifest["axis_columns"])
 
 
-def read_rows(root: Path, manifest: dict | None = None) -> pa.Table:
-    """Every stored row of the store at ``root``, sorted by (point, seed, variant) whatever order the
-    runs finished in, so statistics over them are deterministic (hidden temporary files are ignored)."""
+@dataclass
+class Scan:
+    """What ``DIR/rows/`` holds: the rows of its readable part files (one per (point, variant, seed), sorted),
+    the files that could not be read (stray files, truncated or foreign parts) and the duplicate rows dropped."""
+
+    table: pa.Table
+    unreadable: list[Path]
+    duplicates: int
+    parts: list[Path]
+
+    def damage(self) -> str:
+        """One line on what is wrong, or ``""``."""
+        out = []
+        if self.unreadable:
+            names = ", ".join(p.name[:60] for p in self.unreadable[:3]) + (" ..." if len(self.unreadable) > 3 else "")
+            out.append(f"{len(self.unreadable)} unreadable file{'s' * (len(self.unreadable) != 1)} in rows/ "
+                       f"skipped ({names})")
+        if self.duplicates:
+            out.append(f"{self.duplicates} duplicate row{'s' * (self.duplicates != 1)} dropped")
+        return "; ".join(out)
+
+
+def scan_rows(root: Path, manifest: dict | None = None) -> Scan:
+    """The rows of the store at ``root``, each part file read on its own: a file that is not a readable part
+    of this store's schema is skipped and named (hidden temporary files are ignored); a row stored twice is
+    kept once (the first by file name). Sorted by (point, seed, variant) whatever order the runs finished
+    in, so statistics over them are deterministic."""
     manifest = read_manifest(root) if manifest is None else manifest
     schema = _schema_of(manifest)
-    rows = root / ROWS
-    if not rows.is_dir() or not any(rows.glob("part-*.parquet")):
-        return schema.empty_table()
-    table = ds.dataset(str(rows), schema=schema, format="parquet").to_table()
-    return table.sort_by([("point", "ascending"), ("seed", "ascending"), ("variant", "ascending")])
+    folder = root / ROWS
+    try:
+        entries = sorted(p for p in folder.iterdir() if not p.name.startswith("."))
+    except (FileNotFoundError, NotADirectoryError):
+        entries = []
+    except OSError as exc:
+        raise UserError(f"{folder}: cannot read: {exc.strerror}") from None
+    tables, bad, parts = [], [], []
+    for p in entries:
+        try:
+            if not (p.name.startswith("part-") and p.name.endswith(".parquet")) or p.is_symlink() or not p.is_file():
+                raise ValueError("not a part file")
+            tables.append(pq.read_table(p, schema=schema))
+            parts.append(p)
+        except (OSError, ValueError, pa.ArrowException):
+            bad.append(p)
+    table = pa.concat_tables(tables) if tables else schema.empty_table()
+    keys = list(zip(table.column("point").to_pylist(), table.column("variant").to_pylist(),
+                    table.column("seed").to_pylist()))
+    first: dict[tuple, int] = {}
+    for i, k in enumerate(keys):
+        first.setdefault(k, i)
+    dup = len(keys) - len(first)
+    if dup:
+        table = table.take(sorted(first.values()))
+    table = table.sort_by([("point", "ascending"), ("seed", "ascending"), ("variant", "ascending")])
+    return Scan(table, bad, dup, parts)
+
+
+def read_rows(root: Path, manifest: dict | None = None) -> pa.Table:
+    """The rows of :func:`scan_rows` (readable part files, duplicates dropped, sorted)."""
+    return scan_rows(root, manifest).table
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def _flush_seconds() -> float:
@@ -116,20 +176,39 @@ def _flush_seconds() -> float:
 class Store:
     """An open store: ``add`` rows as tasks finish; they reach disk in batches (``flush``)."""
 
-    def __init__(self, root: Path, final: Path, sweep: Sweep, manifest: dict, created: bool = False) -> None:
+    def __init__(self, root: Path, final: Path, sweep: Sweep, manifest: dict, created: bool = False,
+                 repair: bool = False) -> None:
         self.root, self.final, self.sweep, self.manifest = root, final, sweep, manifest
         self.created = created  # this store was started now (not resumed)
         self.schema = _schema_of(manifest)
-        table = read_rows(root, manifest)
-        keys = zip(table.column("point").to_pylist(), table.column("variant").to_pylist(),
-                   table.column("seed").to_pylist())
-        self.done: set[tuple[int, str, int]] = set(keys)
-        if len(self.done) != table.num_rows:
-            raise UserError(f"{root}: the store holds duplicate rows ({table.num_rows} rows, "
-                            f"{len(self.done)} distinct)")
+        scan = scan_rows(root, manifest)
+        if scan.damage():
+            if not repair:
+                raise UserError(f"{root}: damaged store: {scan.damage()}; --resume --repair sets it aside and "
+                                "reruns the missing rows")
+            self._repair(scan)
+        table = scan.table
+        self.done: set[tuple[int, str, int]] = set(zip(table.column("point").to_pylist(),
+                                                       table.column("variant").to_pylist(),
+                                                       table.column("seed").to_pylist()))
         self._buf: list[dict] = []
         self._last = time.monotonic()
         self._every = _flush_seconds()
+
+    def _repair(self, scan: Scan) -> None:
+        """Unreadable files moved to ``DIR/damaged/`` (nothing deleted), duplicates dropped by rewriting the
+        readable rows as one part file (written before the old parts go); the missing rows then rerun."""
+        if scan.duplicates:
+            self._write_part(scan.table)
+            for p in scan.parts:
+                p.unlink()
+        if scan.unreadable:
+            damaged = self.root / "damaged"
+            damaged.mkdir(exist_ok=True)
+            for p in scan.unreadable:
+                os.replace(p, damaged / p.name)
+        print(f"note: {self.root}: repaired: {scan.damage()}" + (f" (moved to {self.root / 'damaged'})"
+                                                                 if scan.unreadable else ""), file=sys.stderr)
 
     @property
     def record_dir(self) -> Path:
@@ -150,12 +229,38 @@ class Store:
         if not self._buf:
             return
         table = pa.Table.from_pylist(self._buf, schema=self.schema)
-        name = f"part-{time.time_ns():020d}-{uuid.uuid4().hex[:8]}.parquet"
-        tmp = self.root / ROWS / f".{name}.tmp"
-        pq.write_table(table, tmp)
-        os.replace(tmp, self.root / ROWS / name)
+        try:
+            self._write_part(table)
+        except UserError:
+            for r in self._buf:  # not stored: the next --resume runs them again
+                self.done.discard((r["point"], r["variant"], r["seed"]))
+            self._buf.clear()
+            raise
         self._buf.clear()
         self._write_manifest()
+
+    def _write_part(self, table: pa.Table) -> None:
+        """One part file, staged under a hidden, unpredictable name (created exclusively) and renamed into
+        place; a write error (a full disk) is a one-line UserError and leaves no file behind."""
+        name = f"part-{time.time_ns():020d}-{uuid.uuid4().hex[:8]}.parquet"
+        tmp = self.root / ROWS / f".{name}.tmp"
+        try:
+            fd = create_exclusive(tmp)
+            with os.fdopen(fd, "wb") as f:
+                pq.write_table(table, f)
+                f.flush()
+                os.fsync(f.fileno())
+            os.chmod(tmp, 0o644 & ~_umask())
+            os.replace(tmp, self.root / ROWS / name)
+        except OSError as exc:
+            tmp.unlink(missing_ok=True)
+            room = no_room(exc)
+            raise (DiskFull if room else UserError)(
+                f"{self.root}: cannot write {table.num_rows} rows: {room or exc.strerror or exc}; the rows stored "
+                "are whole, --resume runs the others") from None
+        except BaseException:
+            tmp.unlink(missing_ok=True)
+            raise
 
     def _write_manifest(self) -> None:
         self.manifest["rows_done"] = len(self.done)
@@ -198,7 +303,15 @@ def _new_manifest(sweep: Sweep) -> dict:
     }
 
 
-def _check_same(root: Path, manifest: dict, sweep: Sweep) -> None:
+def _check_same(root: Path, manifest: dict, sweep: Sweep, allow_version_change: bool = False) -> None:
+    here = {"version": __version__, "git_commit": git_commit()}
+    changed = [k for k in here if manifest.get(k) != here[k]]
+    if changed and not allow_version_change:
+        k = changed[0]
+        raise UserError(f"{root}: --resume: the store was written by {k.replace('_', ' ')} {manifest.get(k)}, this "
+                        f"is {here[k]}; its rows may not mix with this one's (--allow-version-change resumes anyway)")
+    if changed:
+        manifest.setdefault("resumed_with", []).append(here)
     if manifest.get("sweep_sha256") != sweep.sweep_sha256:
         raise UserError(f"{root}: --resume: {sweep.path} changed since the sweep started "
                         f"(sha256 {sweep.sweep_sha256[:12]}, the store has {str(manifest.get('sweep_sha256'))[:12]})")
@@ -212,20 +325,35 @@ def _points_table(sweep: Sweep) -> list[dict]:
 
 
 def _start(root: Path, sweep: Sweep) -> dict:
+    """A new store's folder, point list and manifest; refused (a full disk), it leaves none of them."""
     try:
         (root / ROWS).mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise UserError(f"{root}: cannot create the sweep folder: {exc.strerror}") from None
-    if not os.access(root, os.W_OK):
-        raise UserError(f"{root}: sweep folder is not writable")
-    manifest = _new_manifest(sweep)
-    write_json(root / POINTS, _points_table(sweep))  # the expanded point list first
-    write_json(root / MANIFEST, manifest)
+    try:
+        if not os.access(root, os.W_OK):
+            raise UserError(f"{root}: sweep folder is not writable")
+        manifest = _new_manifest(sweep)
+        write_json(root / POINTS, _points_table(sweep))  # the expanded point list first
+        write_json(root / MANIFEST, manifest)
+    except BaseException:
+        shutil.rmtree(root / ROWS, ignore_errors=True)
+        for name in (POINTS, MANIFEST):
+            (root / name).unlink(missing_ok=True)
+        try:
+            root.rmdir()  # unless the lock (or anything else) is in it: the lock removes the folder it made
+        except OSError:
+            pass
+        raise
     return manifest
 
 
-def open_store(out: Path, sweep: Sweep, resume: bool, force: bool) -> Store:
-    """The store to write ``sweep`` into, after the --resume / --force checks (one-line UserError)."""
+def open_store(out: Path, sweep: Sweep, resume: bool, force: bool, repair: bool = False,
+               allow_version_change: bool = False) -> Store:
+    """The store to write ``sweep`` into, after the --resume / --force checks (one-line UserError).
+    ``repair``: a damaged store is repaired (:meth:`Store._repair`) rather than refused;
+    ``allow_version_change``: a store of another version or commit is resumed rather than refused."""
+    cont = {"repair": repair, "allow_version_change": allow_version_change}
     partial = out.with_name(out.name + ".partial")
     try:
         exists = out.exists() and (not out.is_dir() or any(p.name != LOCK_NAME for p in out.iterdir()))
@@ -242,16 +370,17 @@ def open_store(out: Path, sweep: Sweep, resume: bool, force: bool) -> Store:
             if not resume:
                 raise UserError(f"{partial}: an unfinished --force sweep is there (add --resume to continue it, "
                                 "or remove it)")
-            return _resumed(partial, out, sweep)
+            return _resumed(partial, out, sweep, **cont)
         return Store(partial, out, sweep, _start(partial, sweep), created=True)
     if not resume:
         raise UserError(f"{out}: a sweep store exists (--resume continues it, --force replaces it once the new "
                         "sweep is complete)")
-    return _resumed(out, out, sweep)
+    return _resumed(out, out, sweep, **cont)
 
 
-def _resumed(where: Path, out: Path, sweep: Sweep) -> Store:
-    """The store at ``where`` (bound for ``out``), continued: refused if the sweep or its base changed."""
+def _resumed(where: Path, out: Path, sweep: Sweep, repair: bool, allow_version_change: bool) -> Store:
+    """The store at ``where`` (bound for ``out``), continued: refused if the sweep or its base changed, or
+    (unless allowed) the package version or commit."""
     manifest = read_manifest(where)
-    _check_same(where, manifest, sweep)
-    return Store(where, out, sweep, manifest)
+    _check_same(where, manifest, sweep, allow_version_change)
+    return Store(where, out, sweep, manifest, repair=repair)

@@ -21,7 +21,7 @@ import numpy as np
 import rerun as rr
 
 from ... import __version__
-from ...errors import UserError
+from ...errors import DiskFull, UserError
 from ...control.signals import Signal
 from ...sim.record import FIELDS, Record
 from ..files import room_problem
@@ -256,7 +256,7 @@ class Recorder:
         room = room_problem(self._tmp.parent, min_recording_bytes(len(roots), duration))
         if room:
             self._abandon()
-            raise UserError(f"{self._target}: cannot write the recording ({room}); nothing was replaced")
+            raise DiskFull(f"{self._target}: cannot write the recording ({room}); nothing was replaced")
         try:
             self._rec = rr.RecordingStream(APPLICATION_ID, recording_id=uuid.uuid4())
             sinks: list[Any] = [rr.FileSink(str(self._tmp))]
@@ -399,7 +399,7 @@ class Recorder:
                 self._rec.disconnect()
                 if not self._direct:
                     self._tmp.unlink(missing_ok=True)
-                raise UserError(f"{self._target}: cannot write the recording ({exc}: disk full or file size "
+                raise DiskFull(f"{self._target}: cannot write the recording ({exc}: disk full or file size "
                                 "limit?); nothing was replaced") from None
             self._rec.disconnect()
             try:  # rerun's file writer can stop at a full disk or a size limit without saying so
