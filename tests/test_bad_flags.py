@@ -48,8 +48,8 @@ CASES = [
     (["gains", "nope"], "nope: scenario file not found"),
     (["frobnicate"], "invalid choice"),
     # issue 23: sizes and addresses that used to end in a traceback
-    (["linear", PAPER, "--z-norm", "1e308"], "--z-norm: must be a number from 0 to 1e+06 or 'run'"),
-    (["linear", PAPER, "--delay-ticks", "1000000"], "--delay-ticks: must be a whole number of ticks from 0 to 1000"),
+    (["linear", PAPER, "--z-norm", "1e308"], "--z-norm: must be a non-negative number or 'run' (numbers up to 1e+06)"),
+    (["linear", PAPER, "--delay-ticks", "1000000"], "--delay-ticks: must be a non-negative integer up to 1000"),
     (["linear", PAPER, "--duration", "1e9"], "--duration: must be a positive number of seconds up to 3600"),
     (["plant-check", PAPER, "--duration", "1e12"], "--duration: must be a positive number of seconds up to 3600"),
     (["estimators", "--duration", "1e12"], "--duration: must be a number of seconds above 3, up to 3600"),

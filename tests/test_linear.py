@@ -228,7 +228,7 @@ def test_unstable_gains_are_unstable_at_zero_J_and_report_no_frequency_response(
         (["--z-norm", "-1"], "--z-norm: must be a non-negative number or 'run'"),
         (["--j-hat", "1"], "--j-hat: must be two numbers PAN,TILT"),
         (["--delay-ticks", "-1"], "--delay-ticks: must be a non-negative integer"),
-        (["--delay-ticks", "x"], "--delay-ticks: must be a non-negative integer, got 'x'"),
+        (["--delay-ticks", "x"], "--delay-ticks: must be a non-negative integer up to 1000, got 'x'"),
         (["--duration", "0"], "--duration: must be a positive number of seconds"),
         (["--variant", "no_afb", "--j-hat", "run"], "--j-hat run: variant 'no_afb' has no J^"),
         (["--bogus"], "unrecognized arguments: --bogus"),

@@ -509,7 +509,8 @@ def parse_z_norm(text: str) -> float | str:
     except ValueError:
         v = float("nan")
     if not (math.isfinite(v) and 0 <= v <= MAX_Z_NORM):
-        raise UserError(f"--z-norm: must be a number from 0 to {MAX_Z_NORM:g} or 'run', got {text[:40]!r}")
+        raise UserError(f"--z-norm: must be a non-negative number or 'run' (numbers up to {MAX_Z_NORM:g}), "
+                        f"got {text[:40]!r}")
     return v
 
 

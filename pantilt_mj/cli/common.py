@@ -84,7 +84,7 @@ ANALYSIS_SECONDS = flag_type(float_where(lambda v: 0 < v <= MAX_ANALYSIS_S),
 MAX_PIXELS = 8192  # a screenshot's side
 PIXELS = flag_type(int_at_least(1, MAX_PIXELS), f"a whole number of pixels from 1 to {MAX_PIXELS}")
 MAX_DELAY_TICKS = 1000  # as simulation.compute_delay_ticks allows
-DELAY_TICKS = flag_type(int_at_least(0, MAX_DELAY_TICKS), f"a whole number of ticks from 0 to {MAX_DELAY_TICKS}")
+DELAY_TICKS = flag_type(int_at_least(0, MAX_DELAY_TICKS), f"a non-negative integer up to {MAX_DELAY_TICKS}")
 
 
 def progress_flag(s: argparse.ArgumentParser) -> None:

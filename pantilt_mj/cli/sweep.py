@@ -62,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _check_scheduler(address: str | None) -> None:
-    """--scheduler must look like a Dask scheduler address, tcp://HOST:PORT or tls://HOST:PORT."""
+    """--scheduler must look like a Dask scheduler address: tcp://, tls://, ws:// or wss://HOST:PORT (or inproc://)."""
     if address is None:
         return
     from urllib.parse import urlsplit
@@ -72,7 +72,9 @@ def _check_scheduler(address: str | None) -> None:
         port = parts.port
     except ValueError:
         port = None
-    if len(address) > 500 or parts.scheme not in ("tcp", "tls") or not parts.hostname or port is None:
+    if parts.scheme == "inproc" and len(address) <= 500:  # a cluster in this very process (tests)
+        return
+    if len(address) > 500 or parts.scheme not in ("tcp", "tls", "ws", "wss") or not parts.hostname or port is None:
         raise UserError(f"--scheduler: not a Dask scheduler address like tcp://HOST:8786, got {shown(address)}")
 
 
