@@ -66,17 +66,14 @@ def _toml(doc: dict) -> str:
     return "".join(f"{json.dumps(k)} = {_toml_value(v)}\n" for k, v in doc.items())
 
 
-def _at_most_two_lines(err: str) -> None:
-    assert "Traceback" not in err and err.count("\n") <= 2, err
-
-
 @SETTINGS
 @given(doc=scenario_docs)
 def test_validate_of_any_scenario_document_is_ok_or_one_line(doc, tmp_path, capsys):
     f = tmp_path / "s.toml"
     f.write_text(_toml(doc) or 'description = "empty"\n')
     assert main(["validate", str(f)]) in (0, 2)
-    _at_most_two_lines(capsys.readouterr().err)
+    err = capsys.readouterr().err  # validate lists every problem of a file, one line each
+    assert "Traceback" not in err and all(line.startswith("error: ") for line in err.splitlines()), err
 
 
 sweep_docs = st.fixed_dictionaries({"base": st.just(str(PAPER))}, optional={
