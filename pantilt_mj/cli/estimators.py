@@ -7,7 +7,7 @@ import inspect
 
 from ..sensing.encoder import EncoderConfig
 from ..sensing.estimators import estimator_report, format_report
-from .common import NON_NEGATIVE, POSITIVE_INT, SEED, add_command, flag_type, float_where
+from .common import MAX_ANALYSIS_S, NON_NEGATIVE, POSITIVE_INT, SEED, add_command, flag_type, float_where
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -23,7 +23,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                    help="encoder counts per revolution (default %(default)s)")
     s.add_argument("--noise-counts", type=NON_NEGATIVE, default=enc.noise_counts, metavar="C",
                    help="standard deviation of the encoder noise, counts (default %(default)g)")
-    s.add_argument("--duration", type=flag_type(float_where(lambda v: v > skip), f"a number of seconds above {skip:g}"),
+    s.add_argument("--duration", type=flag_type(float_where(lambda v: skip < v <= MAX_ANALYSIS_S),
+                                                f"a number of seconds above {skip:g}, up to {MAX_ANALYSIS_S:g}"),
                    default=report["duration"], metavar="S",
                    help=f"length, s (default %(default)g; the report's window starts at {skip:g} s)")
     s.add_argument("--seed", type=SEED, default=report["seed"], metavar="N",
