@@ -1,8 +1,9 @@
 """Rerun recordings of a run: the 3D pan-tilt, the paper's figures as time series, a blueprint.
 
 By job: ``geometry`` (the MJCF's geoms and body poses as Rerun 3D), ``blueprint`` (the panels and the
-default layout), ``writer`` (:class:`Recorder`, :func:`write_recording`) and ``viewer`` (checking a file,
-the viewer, the headless viewer and screenshots). This package is the only place that knows Rerun
+default layout), ``writer`` (:class:`Recorder`, :func:`write_recording`), ``properties`` (the run's
+metadata as Rerun properties) and ``viewer`` (checking a file, the viewer, the headless viewer and
+screenshots). This package is the only place that knows Rerun
 (rerun-sdk 0.41). It is a pure I/O adapter: it reads a :class:`~pantilt_mj.sim.record.Record` (one
 row per control tick, SI units) and writes an ``.rrd`` file; it computes nothing the controller or
 the metrics need. See ``docs/recording.md`` for the entity paths and the blueprint.

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import atexit
 import os
-import subprocess
 import tempfile
 import time
 import uuid
@@ -27,6 +26,7 @@ from ...sim.record import FIELDS, Record
 from ..files import room_problem
 from .blueprint import TIMELINE, Panel, line_color, make_blueprint, panels, series_path, signal_panel
 from .geometry import GHOST_INFLATE, GHOST_RGBA, Kinematics, body_paths, entity_part, geom_archetypes, quat_xyzw
+from .properties import any_values, flatten, git_commit
 from .viewer import rerun_executable, timelines
 
 
@@ -48,53 +48,6 @@ def min_recording_bytes(roots: int, duration: float | None) -> int:
 LIVE_FLUSH_INTERVAL = 0.25  # s of wall time between flushes while a viewer is attached
 
 Event = tuple[float, float | None, str]
-
-
-# --------------------------------------------------------------------------------------
-# Properties
-# --------------------------------------------------------------------------------------
-
-
-def _git_commit() -> str | None:
-    """``git rev-parse HEAD`` of the repository holding this package (+ ``-dirty``), or None."""
-    repo = Path(__file__).resolve().parents[3]
-    try:
-        head = subprocess.run(
-            ["git", "rev-parse", "HEAD"], cwd=repo, capture_output=True, text=True, timeout=5, check=True
-        ).stdout.strip()
-        dirty = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=no"], cwd=repo, capture_output=True, text=True,
-            timeout=5,
-        ).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        return None
-    return f"{head}-dirty" if dirty else head or None
-
-
-def _flatten(d: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
-    """Nested dict -> ``{'a.b.c': value}`` with values Rerun can store (str, numbers, arrays)."""
-    out: dict[str, Any] = {}
-    for k, v in d.items():
-        key = f"{prefix}.{k}" if prefix else str(k)
-        if isinstance(v, Mapping):
-            out.update(_flatten(v, key))
-        elif v is None:
-            continue
-        elif isinstance(v, (str, bool, int, float, np.number, np.bool_)):
-            out[key] = v.item() if isinstance(v, (np.number, np.bool_)) else v
-        elif isinstance(v, Path):
-            out[key] = str(v)
-        else:
-            arr = np.asarray(v)
-            if arr.dtype.kind in "biuf":
-                out[key] = arr.astype(float).ravel()
-            else:
-                out[key] = [str(x) for x in np.atleast_1d(arr).ravel()]
-    return out
-
-
-def _any_values(values: Mapping[str, Any]) -> rr.AnyValues:
-    return rr.AnyValues(**{k: (v if isinstance(v, (list, np.ndarray)) else [v]) for k, v in values.items()})
 
 
 # --------------------------------------------------------------------------------------
@@ -368,7 +321,7 @@ class Recorder:
             return self.path
         if metrics:
             try:
-                self._rec.send_property("metrics", _any_values(_flatten(metrics)))
+                self._rec.send_property("metrics", any_values(flatten(metrics)))
             except BaseException:
                 self.close(status="failed while logging metrics")
                 raise
@@ -391,7 +344,7 @@ class Recorder:
                     self._flush(r)
                 except Exception:  # noqa: BLE001 - keep what was logged; the file must still close
                     status = f"{status}; last rows not logged"
-            self._rec.send_property("status", _any_values({"status": status}))
+            self._rec.send_property("status", any_values({"status": status}))
         finally:
             try:
                 self._rec.flush()
@@ -448,16 +401,16 @@ class Recorder:
         props = {k: v for k, v in meta.items() if k != "scenario_text"}
         props.update(
             package_version=__version__,
-            git_commit=_git_commit() or "unknown",
+            git_commit=git_commit() or "unknown",
             roots=",".join(self.roots),
             display_rate_hz=self.display_rate,
             series_rate_hz=self.series_rate if self.series_rate is not None else 0.0,
         )
-        self._rec.send_property("run", _any_values(_flatten(props)))
+        self._rec.send_property("run", any_values(flatten(props)))
         if meta.get("scenario_text") is not None:
             self._rec.send_property(
                 "scenario_file",
-                _any_values({"path": str(meta.get("scenario_file", "")), "text": str(meta["scenario_text"])}),
+                any_values({"path": str(meta.get("scenario_file", "")), "text": str(meta["scenario_text"])}),
             )
 
     def _send_static(self, root: str) -> None:
