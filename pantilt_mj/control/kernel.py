@@ -77,14 +77,16 @@ def kernel_entry(step: Callable[..., object], cache: bool = True) -> CFunc:
     the package guards against stale kernels for its own modules only (pantilt_mj.kernel_cache): pass False
     for a kernel defined outside the package."""
 
-    @numba.cfunc(ENTRY_SIG, cache=cache)
     def entry(k, p):  # noqa: ANN001, ANN202
         b = carray(p, (ARGS_LEN,), np.int64)
         step(b[_VARIANT], k, _a2(b, 0), _a2(b, 1), _a2(b, 2), _a1(b, 3), _a1(b, 4), _a2(b, 5), _a1(b, 6),
              _a2(b, 7), _a2(b, 8))
         b[_DONE] = 1
 
-    return entry
+    try:
+        return numba.cfunc(ENTRY_SIG, cache=cache)(entry)
+    except OSError:  # the cache cannot be written (a full disk, a file-size limit, a read-only install):
+        return numba.cfunc(ENTRY_SIG, cache=False)(entry)  # compile it in memory; the run is the same
 
 
 def pack(block: np.ndarray, variant: int, arrays: dict[str, np.ndarray]) -> np.ndarray:
