@@ -4,13 +4,11 @@ by adding trials, and refuses bad flags with one line, exit 2."""
 from __future__ import annotations
 
 import json
-import tomllib
 from pathlib import Path
 
 import pytest
 
 from pantilt_mj.cli.app import main
-from pantilt_mj.sweep.tune import to_toml
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER = str(ROOT / "scenarios" / "paper.toml")
@@ -57,13 +55,6 @@ def test_bad_flags_are_one_line_exit_2(tmp_path: Path, capsys: pytest.CaptureFix
     err = capsys.readouterr().err
     assert needle in err and err.count("\n") == 1, err
     assert not (tmp_path / "t" / "tune.json").exists()
-
-
-def test_to_toml_reads_back() -> None:
-    table = {"name": "x", "simulation": {"duration": 1.5}, "variants": {"a": {"label": "é \"q\"",
-             "controller": {"kind": "pd", "Kp": [1.0, 2.0], "params": {"k": True}}}},
-             "events": [{"kind": "payload", "at": 1.0}, {"kind": "payload", "at": 2.0}]}
-    assert tomllib.loads(to_toml(table)) == table
 
 
 def test_a_users_controller_declares_its_tunable_keys() -> None:

@@ -23,7 +23,6 @@ storage="sqlite:///DIR/study.db")`` reads it), so a tune resumes and can be insp
 from __future__ import annotations
 
 import copy
-import json
 import math
 import sys
 import time
@@ -32,6 +31,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import tomli_w
 
 from ..control.base import Tunable, tunables
 from ..errors import UserError
@@ -42,7 +42,7 @@ from .engine import _RUN_LOCK, _Cluster, _one_line, _progress, metric_row
 from .spec import perturbed_plant
 
 __all__ = ["TuneSet", "tune", "run_trial", "evaluate", "STUDY_FILE", "STUDY_NAME", "SAMPLERS", "FAILED_DEG",
-           "CHATTER_FRACTION", "TORQUE_MARGIN", "CONSTRAINTS", "to_toml"]
+           "CHATTER_FRACTION", "TORQUE_MARGIN", "CONSTRAINTS"]
 
 STUDY_FILE = "study.db"
 STUDY_NAME = "tune"
@@ -318,42 +318,9 @@ def tuned_scenario(tset: TuneSet, values: dict[str, object], n_trials: int) -> s
     for k, v in values.items():
         _set(table, f"{tset.variant}_tuned", k, v)
     text = (f"# {sc.name} with variant {tset.variant}_tuned: the best feasible gains of pantilt-mj tune "
-            f"({n_trials} trials)\n" + to_toml(table))
+            f"({n_trials} trials)\n" + tomli_w.dumps(table))
     scenario_from_dict(tomllib.loads(text), sc.path or Path("tuned.toml"), text)  # it must load as written
     return text
-
-
-def _key(k: str) -> str:
-    return k if k.replace("_", "").replace("-", "").isalnum() else json.dumps(k)
-
-
-def _inline(v: object) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, float)):
-        return repr(v)
-    if isinstance(v, str):
-        return json.dumps(v, ensure_ascii=False)
-    if isinstance(v, dict):
-        return "{ " + ", ".join(f"{_key(k)} = {_inline(x)}" for k, x in v.items()) + " }"
-    return "[" + ", ".join(_inline(x) for x in v) + "]"
-
-
-def to_toml(table: dict, prefix: str = "") -> str:
-    """A TOML document of a table of strings, numbers, booleans, lists and tables (what tomllib reads back)."""
-    def is_tables(v: object) -> bool:
-        return isinstance(v, list) and bool(v) and all(isinstance(x, dict) for x in v)
-
-    lines = [f"{_key(k)} = {_inline(v)}" for k, v in table.items() if not isinstance(v, dict) and not is_tables(v)]
-    for k, v in table.items():
-        name = f"{prefix}{_key(k)}"
-        if isinstance(v, dict):
-            body = to_toml(v, f"{name}.").strip("\n")
-            lines += ["", body] if body.startswith("[") else ["", f"[{name}]", body]  # no empty [a] above [a.b]
-        elif is_tables(v):
-            for item in v:
-                lines += ["", f"[[{name}]]", to_toml(item, f"{name}.").strip("\n")]
-    return "\n".join(lines) + "\n"
 
 
 def _convergence_png(done: list, variant: str) -> bytes:  # noqa: ANN001 - FrozenTrials
