@@ -42,6 +42,7 @@ def test_a_tiny_tune_writes_its_files_and_resumes(tmp_path: Path, capsys: pytest
 @pytest.mark.parametrize("argv, needle", [
     (["--variant", "no_afb", "--trials", "0"], "--trials: must be a positive integer"),
     (["--variant", "nope"], "--variant: 'nope' is not in"),
+    (["--variant", "pd", "--trials", "0"], "--trials: must be a positive integer"),
     (["--variant", "no_afb", "--torque-budget", "1"], "--torque-budget: must be two positive numbers"),
     (["--variant", "no_afb", "--sampler", "grid"], "--sampler: invalid choice"),
     (["--variant", "no_afb", "--plant-perturbation", "1.5"], "--plant-perturbation: must be a fraction"),

@@ -37,7 +37,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         "DIR/convergence.png (docs/contest.md).", run)
     s.add_argument("scenario", nargs="+", metavar="SCENARIO",
                    help="scenario TOML file(s) or shipped name(s): the tuning set (each must have the variant)")
-    s.add_argument("--variant", required=True, metavar="V", help="the variant whose controller is tuned")
+    s.add_argument("--variant", required=True, metavar="V",
+                   help="the variant whose controller is tuned; a built-in kind's name a scenario lacks (e.g. pd) "
+                   "adds that kind at its default gains as variant V")
     s.add_argument("--trials", type=POSITIVE_INT, default=30, metavar="N",
                    help="complete trials the study should have (default 30; with --resume: the new total)")
     s.add_argument("--seeds", type=POSITIVE_INT, default=1, metavar="K",
@@ -62,15 +64,30 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     return s
 
 
+def _with_variant(sc, variant: str):  # noqa: ANN001, ANN202 - a Scenario
+    """``sc``, or, when it has no variant ``variant`` and that names a built-in kind other than the hybrid law,
+    ``sc`` with ``[variants.<kind>] controller = { kind = "<kind>" }`` added (``tune paper --variant pd``)."""
+    from ..control.base import KINDS
+    from ..scenario.schema import scenario_from_dict
+
+    if variant in sc.variants:
+        return sc
+    if variant not in KINDS or variant in ("hybrid",):
+        raise UserError(f"--variant: {variant!r} is not in {sc.path} (has {', '.join(sc.variants)}) and is not a "
+                        f"built-in kind to add as one")
+    import tomllib
+
+    text = f'{sc.text.rstrip()}\n\n[variants.{variant}]\ncontroller = {{ kind = "{variant}" }}\n'
+    return scenario_from_dict(tomllib.loads(text), sc.path, text)
+
+
 def run(args: argparse.Namespace) -> int:
     from ..sweep.tune import TuneSet, tune
 
     if args.workers is not None and args.scheduler:
         raise UserError("--workers: not with --scheduler (the running cluster has its own workers)")
-    scenarios = [load(a) for a in args.scenario]
+    scenarios = [_with_variant(load(a), args.variant) for a in args.scenario]
     for sc in scenarios:
-        if args.variant not in sc.variants:
-            raise UserError(f"--variant: {args.variant!r} is not in {sc.path} (has {', '.join(sc.variants)})")
         if args.duration is not None and args.duration * sc.simulation.control_rate < 1:
             raise UserError(f"--duration: shorter than one control tick of {sc.path}, got {args.duration:g}")
     out = Path(args.out) if args.out else Path("runs") / "tune" / f"{scenarios[0].name}_{args.variant}"
