@@ -35,7 +35,7 @@ from __future__ import annotations
 
 import io
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 from pathlib import Path
 
@@ -46,7 +46,7 @@ from ..sensing.observer import zoh_discretise
 from ..output.files import atomic_write_bytes
 
 __all__ = ["AxisLoop", "StateSpace", "closed_loop", "poles", "spectral_radius", "critical_J", "frequency_response",
-           "learning_gain", "sensitivity", "least_damped", "analyse_axis", "axis_loops", "z_norm_rms", "analyse",
+           "learning_gain", "disturbance_response", "period_growth", "critical_J_memory", "sensitivity", "least_damped", "analyse_axis", "axis_loops", "z_norm_rms", "analyse",
            "report", "to_json", "format_report", "write_png"]
 
 
@@ -63,7 +63,17 @@ class AxisLoop:
     ticks; delay: computation ticks; memory_taps: the weights of the memory's
     read over consecutive ages from the youngest it reaches (hybrid.py: the
     linear interpolation (1 − f, f) of a non-integer T/Δt = N + f, or a
-    Q-filter's taps), summing to 1; memory_leak: λ, the read scaled by 1 − λ.
+    Q-filter's taps), summing to 1; memory_leak: λ, the read scaled by 1 − λ;
+    memory_delay: the youngest age the read reaches, ticks (N for the
+    interpolation; 0: the controller has no learning memory). acc_source:
+    where q̂̈ comes from, "observer" (the CHGO's) or "sensor" (MuJoCo's joint
+    acceleration, :mod:`pantilt_mj.sensing.accel`): then q̈ of the tick before
+    (the torque held over it, less Fv q̇) through acc_latency − 1 more ticks
+    of delay and a first-order lag of acc_bandwidth_hz (inf: none).
+
+    A baseline (any built-in kind but the hybrid kernel's) has no memory and sets ``feedback`` = (c_e, c_ė,
+    c_∫, c_ë): τ = c_e e + c_ė ė + c_∫ ∫e + c_ë ë + d̂ + u, linearised at the mean pose with its adaptation
+    frozen (:func:`baseline_feedback`); ``dob`` = (w, J_n): the DOB's d̂ ← d̂ + w (τ_prev − J_n q̂̈ − d̂).
     """
 
     name: str
@@ -85,6 +95,21 @@ class AxisLoop:
     delay: int = 0
     memory_taps: tuple[float, ...] = (1.0,)
     memory_leak: float = 0.0
+    feedback: tuple[float, float, float, float] | None = None
+    dob: tuple[float, float] | None = None
+    memory_delay: int = 0
+    acc_source: str = "observer"
+    acc_latency: int = 1
+    acc_bandwidth_hz: float = math.inf
+
+    @property
+    def linear_gains(self) -> tuple[float, float, float, float]:
+        """(c_e, c_ė, c_∫, c_ë) of the feedback, N·m/rad, N·m·s/rad, N·m/(rad·s), N·m·s²/rad: the baseline's, or
+        the hybrid law's (Λ + κδ² + K1)(Γ1, 1, Γ2) and K2 (eq 14, 21, 22; Ĵ q̂̈ not included)."""
+        if self.feedback is not None:
+            return self.feedback
+        k = self.Lambda + self.robust_gain + self.K1
+        return (k * self.Gamma1, k, k * self.Gamma2, self.K2)
 
     @cached_property
     def plant(self) -> tuple[np.ndarray, np.ndarray]:
@@ -102,23 +127,33 @@ class StateSpace:
     D: np.ndarray
 
 
-OUTPUTS = ("r_h", "edd", "tau")
+OUTPUTS = ("r_h", "edd", "tau", "q")
 
 
-def closed_loop(ax: AxisLoop, J_hat: float) -> StateSpace:
-    """The sampled closed loop of one axis at a frozen Ĵ (kg·m²), input u = the memory's output (N·m).
+def closed_loop(ax: AxisLoop, J_hat: float, input: str = "u") -> StateSpace:
+    """The sampled closed loop of one axis at a frozen Ĵ (kg·m²); outputs ``OUTPUTS`` (q in rad).
 
+    ``input``: "u", the memory's output (N·m, added to the law's τ before the computation delay), or "d",
+    an external torque on the plant (N·m, held over the tick like the record's ``tau_dist``).
     State: [q, q̇, the encoder's L delayed readings, the CHGO's 4 states (none for
-    the true state), ∫e, the d delayed torques]. Each signal below is a row of
-    coefficients over [state, u], built in the order ``hybrid.law_step`` computes it.
+    the true state), ∫e, the d delayed torques, the DOB's two, and for an acceleration sensor the torque
+    on the plant over the last tick, its ring of older readings and its lag's state]. Each signal below
+    is a row of coefficients over [state, input], built in the order ``hybrid.law_step`` computes it.
     """
     L, d = int(ax.latency), int(ax.delay)
     no = 0 if ax.Ad is None else 4
-    if ax.Ad is None and (J_hat != 0.0 or ax.K2 != 0.0):
+    sensor = ax.acc_source == "sensor"
+    lag = sensor and math.isfinite(ax.acc_bandwidth_hz)
+    ring = max(int(ax.acc_latency) - 1, 0) if sensor else 0
+    if ax.Ad is None and not sensor and (J_hat != 0.0 or ax.K2 != 0.0):
         raise ValueError("the true-state model has no acceleration estimate: J_hat and K2 must be 0")
+    nd = 0 if ax.dob is None else 2
     iq, iv, ib, io, ii, ic = 0, 1, 2, 2 + L, 2 + L + no, 3 + L + no
-    n = ic + d
+    idob = ic + d
+    ip = idob + nd  # sensor: the torque on the plant over the last tick, then the ring, then the lag
+    n = ip + (1 + ring + int(lag) if sensor else 0)
     unit = np.eye(n + 1)
+    u_in, d_in = (unit[n], 0.0 * unit[n]) if input == "u" else (0.0 * unit[n], unit[n])
     q, v = unit[iq], unit[iv]
     y = q if L == 0 else unit[ib + L - 1]  # encoder: the reading of L ticks ago
     if ax.Ad is None:
@@ -128,13 +163,27 @@ def closed_loop(ax: AxisLoop, J_hat: float) -> StateSpace:
         # chgo_step: x' = Ad x + Bd y, and the estimates are x' (position, velocity, acceleration)
         obs_next = ax.Ad @ unit[io:io + 4] + np.outer(ax.Bd, y)
         q_hat, v_hat, a_hat = obs_next[0], obs_next[2], obs_next[3]
+    if sensor:  # MuJoCo's q̈ of the tick before (M q̈ = τ − Fv q̇), ring-delayed, then the first-order lag
+        raw = (unit[ip] - ax.Fv * v) / ax.M
+        late = raw if ring == 0 else unit[ip + ring]
+        if lag:
+            alpha = 1.0 - math.exp(-2.0 * math.pi * ax.acc_bandwidth_hz * ax.dt)
+            a_hat = unit[n - 1] + alpha * (late - unit[n - 1])
+        else:
+            a_hat = late
     e, ed, edd = -q_hat, -v_hat, -a_hat  # eq (12), reference 0
     int_next = unit[ii] + ax.dt * e
     r = ed + ax.Gamma1 * e + ax.Gamma2 * int_next  # eq (14)
-    tau = (ax.Lambda + ax.robust_gain + ax.K1) * r + ax.K2 * edd + unit[n]  # eq (21), (22): ϑ̂ = u + K1 r + K2 ë
+    if ax.feedback is None:
+        tau = (ax.Lambda + ax.robust_gain + ax.K1) * r + ax.K2 * edd + u_in  # eq (21), (22): ϑ̂ = u + K1 r + K2 ë
+    else:  # a baseline: its linear feedback, the DOB's d̂ (the state, as baselines.py reads it before updating)
+        ce, ced, ci, cedd = ax.feedback
+        tau = ce * e + ced * ed + ci * int_next + cedd * edd + u_in
+        if ax.dob is not None:
+            tau = tau + unit[idob]
     if ax.acc_feedback:
         tau = tau + J_hat * a_hat  # eq (23): W Φ̂ with W from q̂̈
-    applied = tau if d == 0 else unit[ic + d - 1]
+    applied = (tau if d == 0 else unit[ic + d - 1]) + d_in
     Phi, Gam = ax.plant
     rows = np.zeros((n, n + 1))
     rows[iq] = Phi[0, 0] * q + Phi[0, 1] * v + Gam[0] * applied
@@ -143,11 +192,22 @@ def closed_loop(ax: AxisLoop, J_hat: float) -> StateSpace:
         rows[ib] = q
         rows[ib + 1:ib + L] = unit[ib:ib + L - 1]
     rows[io:io + no] = obs_next
-    rows[ii] = int_next
+    rows[ii] = int_next if ax.linear_gains[2] != 0.0 else 0.0  # no integral action: ∫e is not a state of it
     if d:
         rows[ic] = tau
         rows[ic + 1:ic + d] = unit[ic:ic + d - 1]
-    out = np.stack([r, edd, tau])
+    if ax.dob is not None:  # d̂' = d̂ + w (τ_prev − J_n q̂̈ − d̂), τ_prev' = τ
+        w, jn = ax.dob
+        rows[idob] = unit[idob] + w * (unit[idob + 1] - jn * a_hat - unit[idob])
+        rows[idob + 1] = tau
+    if sensor:
+        rows[ip] = applied
+        if ring:
+            rows[ip + 1] = raw
+            rows[ip + 2:ip + 1 + ring] = unit[ip + 1:ip + ring]
+        if lag:
+            rows[n - 1] = a_hat
+    out = np.stack([r, edd, tau, q])
     return StateSpace(A=rows[:, :n], B=rows[:, n], C=out[:, :n], D=out[:, n])
 
 
@@ -208,6 +268,88 @@ def learning_gain(ax: AxisLoop, J_hat: float, freqs: np.ndarray) -> np.ndarray:
     return (1.0 - ax.memory_leak) * np.abs(Q * (1.0 + ax.K1 * G[0] + ax.K2 * G[1]))
 
 
+def _memory(ax: AxisLoop, freqs: np.ndarray) -> np.ndarray:
+    """The memory read's transfer (1 − λ) z^(−memory_delay) Q(z) at z = e^{jωΔt} (0 without a memory)."""
+    if ax.memory_delay <= 0:
+        return np.zeros(len(freqs), dtype=complex)
+    zinv = np.exp(-2j * np.pi * np.asarray(freqs, dtype=float) * ax.dt)
+    Q = np.polyval(np.asarray(ax.memory_taps, dtype=float)[::-1], zinv)
+    return (1.0 - ax.memory_leak) * zinv ** ax.memory_delay * Q
+
+
+def disturbance_response(ax: AxisLoop, J_hat: float, freqs: np.ndarray) -> np.ndarray:
+    """e/d at z = e^{jωΔt}, rad per N·m (complex, shape (len(freqs),)): a torque d on the plant to the error.
+
+    With the learning memory replaying (memory_delay > 0; eq 22), u = M(z) ϑ̂ and ϑ̂ = u + K1 r_h + K2 ë,
+    so u = M H_d d / (1 − M (1 + H_u)) with H_x = K1 G_x,r + K2 G_x,ë the learning increment's transfer
+    from x; then e = −q = −(G_u,q u + G_d,q d). The steady state of a sine; Ĵ frozen.
+    """
+    Gu = frequency_response(closed_loop(ax, J_hat, "u"), freqs, ax.dt)
+    Gd = frequency_response(closed_loop(ax, J_hat, "d"), freqs, ax.dt)
+    M = _memory(ax, freqs)
+    Hu, Hd = ax.K1 * Gu[0] + ax.K2 * Gu[1], ax.K1 * Gd[0] + ax.K2 * Gd[1]
+    u = M * Hd / (1.0 - M * (1.0 + Hu))
+    return -(Gu[3] * u + Gd[3])
+
+
+def period_growth(ax: AxisLoop, J_hat: float, iterations: int = 8, candidates: int = 40) -> dict[str, float] | None:
+    """The per-period amplification of the least-damped mode with the learning memory closed.
+
+    The memory closes the loop 1 = M(z) (1 + H_u(z)) (:func:`disturbance_response`), i.e.
+    z^N = g(z), g = (1 − λ) Q (1 + H_u), N = memory_delay: a root near the unit circle per frequency
+    line m/(N Δt). Each is found by the fixed point z ← exp((ln g(z) + 2πi m)/N) (g varies slowly over
+    1/(N Δt), so it contracts), from the ``candidates`` lines of largest |g|; the mode's growth per period
+    is |z|^N = |g(z)|. Returns its
+    ``per_period`` growth, its ``log10_per_period`` and ``freq_hz`` for the largest; None without a memory.
+    A loop unstable without the memory grows by ρ^N per period (``per_period``, None when it overflows a
+    float; freq_hz of that pole).
+    """
+    N = int(ax.memory_delay)
+    if N <= 0:
+        return None
+    p = poles(ax, J_hat)
+    if np.abs(p).max() >= 1.0:
+        i = int(np.argmax(np.abs(p)))
+        log10 = N * math.log10(float(np.abs(p[i])))  # ρ^N overflows a float for a clearly unstable loop
+        return {"per_period": 10.0 ** log10 if log10 < 300 else None, "log10_per_period": log10,
+                "freq_hz": float(abs(np.angle(p[i])) / (2 * np.pi * ax.dt))}
+    ss = closed_loop(ax, J_hat, "u")
+    taps = np.asarray(ax.memory_taps, dtype=float)[::-1]
+
+    def g(z: np.ndarray) -> np.ndarray:
+        X = np.linalg.solve(z[:, None, None] * np.eye(ss.A.shape[0]) - ss.A,
+                            np.broadcast_to(ss.B, (len(z), ss.A.shape[0]))[..., None])[..., 0]
+        G = ss.C @ X.T + ss.D[:, None]
+        return (1.0 - ax.memory_leak) * np.polyval(taps, 1.0 / z) * (1.0 + ax.K1 * G[0] + ax.K2 * G[1])
+
+    m = np.arange(0, N // 2 + 1)
+    m = m[np.argsort(-np.abs(g(np.exp(2j * np.pi * m / N))))[:candidates]]  # the lines the memory amplifies most
+    z = np.exp(2j * np.pi * m / N)
+    for _ in range(iterations):
+        z = np.exp((np.log(g(z)) + 2j * np.pi * m) / N)
+    i = int(np.argmax(np.abs(z)))
+    return {"per_period": float(np.abs(z[i]) ** N), "log10_per_period": N * math.log10(float(np.abs(z[i]))),
+            "freq_hz": float(abs(np.angle(z[i])) / (2 * np.pi * ax.dt))}
+
+
+def critical_J_memory(ax: AxisLoop, upto: float = 2.0, samples: int = 41) -> float | None:
+    """The smallest Ĵ ≥ 0 (kg·m²) at which the memory-closed loop grows per period (:func:`period_growth` ≥ 1).
+
+    0.0 when it grows already at Ĵ = 0; None when it decays over the range ``upto`` × M, when Ĵ does not
+    enter the loop, or without a memory.
+    """
+    if not ax.acc_feedback or ax.memory_delay <= 0:
+        return None
+    grow = lambda J: period_growth(ax, J)["log10_per_period"]  # noqa: E731 - ≥ 0: grows
+    grid = np.linspace(0.0, upto * ax.M, samples)
+    if grow(grid[0]) >= 0.0:
+        return 0.0
+    for a, b in zip(grid[:-1], grid[1:]):
+        if grow(b) >= 0.0:
+            return float(scipy.optimize.brentq(grow, a, b, xtol=1e-6))
+    return None
+
+
 def sensitivity(ax: AxisLoop, J_hat: float, freqs: np.ndarray) -> np.ndarray:
     """|S(z)|, the input sensitivity: from a torque added at the plant input (u) to the torque τ."""
     return np.abs(frequency_response(closed_loop(ax, J_hat), freqs, ax.dt)[2])
@@ -246,10 +388,13 @@ def analyse_axis(ax: AxisLoop, J_hat: float, locus_points: int = 101) -> dict[st
     sens = sensitivity(ax, J_hat, f)
     p = poles(ax, J_hat)
     stable = bool(np.abs(p).max() < 1.0)
+    memory = ax.feedback is None  # a baseline has no learning memory: no learning gain
     # an unstable loop has no steady-state frequency response: the gains are then not reported
-    lg_peak, lg_hz = _peak(f, lg) if stable else (None, None)
+    lg_peak, lg_hz = _peak(f, lg) if stable and memory else (None, None)
     s_peak, s_hz = _peak(f, sens) if stable else (None, None)
-    curves = [(f"evaluated Ĵ = {J_hat:.3g} kg·m²", lg)]
+    curves = [(f"evaluated Ĵ = {J_hat:.3g} kg·m²", lg)] if memory else []
+    Jcm = critical_J_memory(ax)
+    by_source = {src: critical_J(replace(ax, acc_source=src)) for src in ("observer", "sensor")}
     if Jc:
         curves += [(f"Ĵ = {x:g} × critical", learning_gain(ax, x * Jc, f)) for x in (0.5, 0.9)]
     J_grid = np.linspace(0.0, ax.M, locus_points)
@@ -261,9 +406,18 @@ def analyse_axis(ax: AxisLoop, J_hat: float, locus_points: int = 101) -> dict[st
         "D_jj_kgm2": ax.D_jj,
         "Fv": ax.Fv,
         "acc_feedback": ax.acc_feedback,
+        "feedback_gains": dict(zip(("e", "ed", "int_e", "edd"), ax.linear_gains)),
         "robust_gain": ax.robust_gain,
         "J_crit_kgm2": Jc,
         "J_crit_fraction": None if Jc is None else Jc / ax.M,
+        "acc_source": ax.acc_source,
+        # the critical Ĵ (memory left out) with q̂̈ from each source: the CHGO, or the acceleration sensor
+        "J_crit_by_source": {src: {"kgm2": J, "fraction": None if J is None else J / ax.M}
+                             for src, J in by_source.items()},
+        # the memory closed: the least-damped mode's growth per period at Ĵ, and the Ĵ where it reaches 1
+        "period_growth": period_growth(ax, J_hat),
+        "J_crit_memory_kgm2": Jcm,
+        "J_crit_memory_fraction": None if Jcm is None else Jcm / ax.M,
         "J_hat_kgm2": J_hat,
         "J_hat_fraction": J_hat / ax.M,
         "spectral_radius": float(np.abs(p).max()),
@@ -272,7 +426,7 @@ def analyse_axis(ax: AxisLoop, J_hat: float, locus_points: int = 101) -> dict[st
         "poles": [[float(z.real), float(z.imag)] for z in sorted(p, key=lambda z: (-abs(z), z.imag))],
         "learning_gain_peak": lg_peak,
         "learning_gain_peak_hz": lg_hz,
-        "learning_gain_dc": float(learning_gain(ax, J_hat, np.array([0.0]))[0]) if stable else None,
+        "learning_gain_dc": float(learning_gain(ax, J_hat, np.array([0.0]))[0]) if stable and memory else None,
         "sensitivity_peak": s_peak,
         "sensitivity_peak_hz": s_hz,
         "_plot": {"dt": ax.dt, "freqs": f, "learning_gain": curves, "locus": locus, "rho": rho,
@@ -300,13 +454,21 @@ def axis_loops(sc, variant: str, z_norm: float, delay_ticks: int | None = None) 
     if delay_ticks is None:
         delay_ticks = int(getattr(sc.simulation, "compute_delay_ticks", 0) or 0)
     law, obs, p = loop.law, loop.observer, loop.true_params
-    g, s = law.gains, law.scal
     T = loop.reference_period
     t = 4 * T + np.linspace(0.0, T, 4096, endpoint=False)  # one steady period, as dynamics.alpha_bounds
     q_mean = PaperTrajectory(start=sc.trajectory.start).sample(t).q.mean(axis=0)  # as runner builds it
     D = inertia(p, q_mean, with_motor=False)
+    acc = loop.accel.config
+    sensing = dict(acc_source=acc.source, acc_latency=acc.latency_ticks, acc_bandwidth_hz=acc.bandwidth_hz)
+    if getattr(law, "kind", 0) != 0:  # a baseline
+        return [AxisLoop(
+            name=name, M=float(p.J[j] + D[j, j]), J_motor=float(p.J[j]), D_jj=float(D[j, j]), Fv=float(p.Fv[j]),
+            dt=loop.control_dt, Ad=obs.Ad[j].copy(), Bd=obs.Bd[j].copy(), Gamma1=0.0, Gamma2=0.0, Lambda=0.0,
+            K1=0.0, K2=0.0, robust_gain=0.0, acc_feedback=False, latency=int(loop.encoder.config.latency_samples),
+            delay=delay_ticks, **sensing, **baseline_feedback(law, j, q_mean)) for j, name in enumerate(JOINTS)]
+    g, s = law.gains, law.scal
     robust = s[S_KAPPA] * (s[S_DELTA0] + s[S_DELTA1] * z_norm) ** 2  # eq (21) at ‖Z‖0
-    taps, leak = _memory_read(s)
+    taps, leak, memory_delay = _memory_read(s)
     afb = s[S_AFB] != 0.0
     out = []
     for j, name in enumerate(JOINTS):
@@ -316,24 +478,64 @@ def axis_loops(sc, variant: str, z_norm: float, delay_ticks: int | None = None) 
             Gamma1=float(g[G_GAMMA1, j]), Gamma2=float(g[G_GAMMA2, j]), Lambda=float(g[G_LAMBDA, j]),
             K1=float(g[G_K1, j]), K2=float(g[G_K2, j]) if afb else 0.0, robust_gain=float(robust),
             acc_feedback=bool(afb and s[S_DESIRED] == 0.0),
-            latency=int(loop.encoder.config.latency_samples), delay=delay_ticks, memory_taps=taps, memory_leak=leak))
+            latency=int(loop.encoder.config.latency_samples), delay=delay_ticks, memory_taps=taps, memory_leak=leak,
+            memory_delay=memory_delay, **sensing))
     return out
 
 
-def _memory_read(scal: np.ndarray) -> tuple[tuple[float, ...], float]:
-    """The memory read's taps and leak from the law's scalars (:class:`AxisLoop`).
+def baseline_feedback(law, j: int, q_mean: np.ndarray) -> dict[str, object]:  # noqa: ANN001 - a BaselineLaw
+    """A baseline's linear feedback on joint j at the pose ``q_mean`` (rad), its adaptation frozen at Φ̂(0), as
+    :class:`AxisLoop`'s ``feedback`` and ``dob`` (baselines.py; e = −q̂, ė = −q̂̇, ë = −q̂̈, reference 0):
 
-    hybrid.py as of this module: linear interpolation only. A law with a
-    Q-filter and leakage (``S_Q_TAPS``, ``S_LEAK`` in hybrid) stores its taps
-    after the scalars; they are read when that layout is present.
+    pd: (Kp, Kd); pid: + Ki; computed_torque: (M̂_jj(q̄)/J_n)(Kp, Kd), F̂v q̂̇ in c_ė; adaptive, Property 4
+    (Φ̂(0) = 0): Kd (Γ1, 1); adaptive, full regressor (Φ̂(0) the nominal model): Kd (Γ1, 1) + M̂_jj(q̄) Γ1 ė
+    + F̂v Γ1 e; dob: (Kp, Kd) + d̂; afb_classic: (J_n + K_a)/J_n (Kp, Kd), F̂v q̂̇, K_a ë (compensated) or
+    (Kp, Kd), K_a ë (uncompensated). Ĝ and F̂s sgn q̂̇ are left out, as the plant's gravity and dry friction.
+    """
+    from ..control.base import KINDS
+    from ..control.baselines import B_GAMMA1, B_JN, B_KA, B_KD, B_KI, B_KP, B_TQ, N_COMP, N_FV
+    from ..plant.dynamics import inertia
+
+    g, s = law.gains, law.scal
+    kp, kd, ki, ka, jn = (float(g[r, j]) for r in (B_KP, B_KD, B_KI, B_KA, B_JN))
+    fv = float(s[N_FV + j])
+    m_hat = float(inertia(law.nominal, q_mean)[j, j])
+    name = law.name
+    fb: tuple[float, float, float, float]
+    if name in ("pd", "dob"):
+        fb = (kp, kd, 0.0, 0.0)
+    elif name == "pid":
+        fb = (kp, kd, ki, 0.0)
+    elif name == "computed_torque":
+        fb = (m_hat / jn * kp, m_hat / jn * kd - fv, 0.0, 0.0)
+    elif name == "adaptive":
+        g1 = float(g[B_GAMMA1, j])
+        full = law.kind != KINDS["adaptive"].kind
+        fb = (kd * g1 + (fv * g1 if full else 0.0), kd + (m_hat * g1 if full else 0.0), 0.0, 0.0)
+    elif name == "afb_classic" and s[N_COMP] != 0.0:
+        fb = ((jn + ka) / jn * kp, (jn + ka) / jn * kd - fv, 0.0, ka)
+    elif name == "afb_classic":
+        fb = (kp, kd, 0.0, ka)
+    else:  # pragma: no cover - a new kind must say its linear feedback here
+        raise ValueError(f"no linear model of controller kind {name!r}")
+    dob = (law.dt / (float(g[B_TQ, j]) + law.dt), jn) if name == "dob" else None
+    return {"feedback": fb, "dob": dob}
+
+
+def _memory_read(scal: np.ndarray) -> tuple[tuple[float, ...], float, int]:
+    """The memory read's taps, leak and youngest age (ticks) from the law's scalars (:class:`AxisLoop`).
+
+    The linear interpolation of a fractional period (ages N, N + 1), or a Q-filter's taps (stored after
+    the scalars, from age ``S_Q_FIRST``), hybrid.py's ``_memory_read``.
     """
     from ..control import hybrid
 
-    leak = float(scal[hybrid.S_LEAK]) if hasattr(hybrid, "S_LEAK") else 0.0
-    if hasattr(hybrid, "S_Q_TAPS") and scal[hybrid.S_Q_TAPS] > 0:
-        return tuple(float(x) for x in scal[hybrid.S_LEN:hybrid.S_LEN + int(scal[hybrid.S_Q_TAPS])]), leak
+    leak = float(scal[hybrid.S_LEAK])
+    if scal[hybrid.S_Q_TAPS] > 0:
+        return (tuple(float(x) for x in scal[hybrid.S_LEN:hybrid.S_LEN + int(scal[hybrid.S_Q_TAPS])]), leak,
+                int(scal[hybrid.S_Q_FIRST]))
     f = float(scal[hybrid.S_DELAY_FRAC])
-    return (1.0 - f, f), leak
+    return (1.0 - f, f), leak, int(scal[hybrid.S_DELAY_INT])
 
 
 def z_norm_rms(record, afb: bool, acc_in_delta: bool = True) -> float:  # noqa: ANN001
@@ -367,9 +569,12 @@ def report(sc, variant: str, z_norm: float | str = 0.0, J_hat: list[float] | str
         raise UserError(f"--delay-ticks: must be a non-negative integer, got {delay_ticks}")
     if duration is not None and not (math.isfinite(duration) and duration > 0):
         raise UserError(f"--duration: must be positive, got {duration}")
-    if sc.controller_for(variant).kind != "hybrid":
-        raise UserError(f"--variant: the linear analysis is of the hybrid law; {variant!r} runs controller kind "
-                        f"{sc.controller_for(variant).kind!r}")
+    from ..control.base import KINDS
+
+    kind = sc.controller_for(variant).kind
+    if kind not in KINDS:
+        raise UserError(f"--variant: the linear analysis is of the built-in kinds; {variant!r} runs a user's "
+                        f"controller {kind!r}")
     if J_hat == "run" and not sc.variants[variant].afb:
         raise UserError(f"--j-hat run: variant {variant!r} has no J^ (afb = false)")
     run: dict[str, object] | None = None
@@ -399,6 +604,7 @@ def report(sc, variant: str, z_norm: float | str = 0.0, J_hat: list[float] | str
     return {
         "scenario": sc.name,
         "variant": variant,
+        "controller": kind,
         "dt_s": loops[0].dt,
         "z_norm": z0,
         "z_norm_source": "run" if z_norm == "run" else "option",
@@ -419,9 +625,13 @@ def to_json(rep: dict[str, object]) -> dict[str, object]:
     return out
 
 
+def _frac(src: dict[str, float | None]) -> str:
+    return "n/a" if src["fraction"] is None else f"{src['fraction']:.3f}"
+
+
 def format_report(rep: dict[str, object]) -> str:
     """The human-readable report."""
-    lines = [f"Linear analysis of {rep['scenario']} [{rep['variant']}], per axis at Δt = {rep['dt_s'] * 1e3:g} ms: "
+    lines = [f"Linear analysis of {rep['scenario']} [{rep['variant']}] ({rep['controller']}), per axis at Δt = {rep['dt_s'] * 1e3:g} ms: "
              f"kappa delta^2 at ||Z|| = {rep['z_norm']:.3g} ({rep['z_norm_source']}), "
              f"J^ from {rep['J_hat_source']}, delay {rep['delay_ticks']} tick(s), "
              f"encoder latency {rep['encoder_latency_ticks']} tick(s); dry friction and adaptation left out"]
@@ -442,7 +652,19 @@ def format_report(rep: dict[str, object]) -> str:
             f"    at J^ = {a['J_hat_kgm2']:.3f} kg·m² ({a['J_hat_fraction']:.3f} of J + D_jj): max |z| "
             f"{a['spectral_radius']:.6f} ({'stable' if a['stable'] else 'UNSTABLE'})"
             + ("" if ld is None else f", least-damped pole {ld['freq_hz']:.3g} Hz, damping {ld['damping']:.3g}"),
+            "    linear feedback: " + ", ".join(f"{k} {v:.4g}" for k, v in a["feedback_gains"].items())
+            + " (N·m per rad, rad/s, rad·s, rad/s²)",
+            f"    q^dd from the {a['acc_source']}; critical J^ / (J + D_jj) with q^dd from the observer "
+            f"{_frac(a['J_crit_by_source']['observer'])}, from the sensor {_frac(a['J_crit_by_source']['sensor'])}",
+            "    no learning memory" if a["period_growth"] is None else
+            f"    memory closed: least-damped mode x{10 ** min(a['period_growth']['log10_per_period'], 300):.4g} per "
+            f"period at {a['period_growth']['freq_hz']:.3g} Hz "
+            f"({'grows' if a['period_growth']['log10_per_period'] >= 0 else 'decays'}); it grows from J^ = "
+            + ("n/a (J^ not in the loop or never)" if a["J_crit_memory_fraction"] is None
+               else f"{a['J_crit_memory_fraction']:.3f} (J + D_jj)"),
             "    the loop is unstable at this J^: no learning gain or sensitivity" if not a["stable"] else
+            f"    no learning memory; sensitivity peak {a['sensitivity_peak']:.3f} at {a['sensitivity_peak_hz']:.3g} Hz"
+            if a["learning_gain_peak"] is None else
             f"    learning gain |Q(1 + K1 P)| peak {a['learning_gain_peak']:.3f} "
             f"at {a['learning_gain_peak_hz']:.3g} Hz "
             f"(DC {a['learning_gain_dc']:.3f}; above 1: the memory amplifies that frequency every period); "
@@ -464,7 +686,8 @@ def write_png(axes: dict[str, dict[str, object]], path: Path, title: str) -> Non
         pl = a["_plot"]
         M = a["J_total_kgm2"]
         frac = pl["J_grid"] / M
-        s = np.log(pl["locus"].astype(complex)) / pl["dt"]
+        z = pl["locus"].astype(complex)
+        s = np.log(np.where(z == 0, np.nan, z)) / pl["dt"]  # a pole at 0 (a state without dynamics) has no s
         sc = row[0].scatter(s.real.ravel(), (s.imag / (2 * np.pi)).ravel(),
                             c=np.repeat(frac, s.shape[1]), s=4, cmap="viridis", vmin=0, vmax=1)
         row[0].axvline(0.0, color="k", lw=0.8)
@@ -485,7 +708,8 @@ def write_png(axes: dict[str, dict[str, object]], path: Path, title: str) -> Non
         row[2].axhline(1.0, color="k", lw=0.8)
         if row[2].get_legend_handles_labels()[0]:
             row[2].legend(loc="lower left", fontsize=8)
-        peak = ("unstable at the evaluated Ĵ" if not a["stable"] else
+        peak = ("unstable at the evaluated Ĵ" if not a["stable"] else "no learning memory"
+                if a["learning_gain_peak"] is None else
                 f"peak {a['learning_gain_peak']:.3g} at {a['learning_gain_peak_hz']:.3g} Hz")
         row[2].set(xlabel="frequency (Hz)", ylabel="|Q (1 + K1 P)| per period",
                    title=f"{name}: learning gain per period ({peak})")
@@ -493,6 +717,9 @@ def write_png(axes: dict[str, dict[str, object]], path: Path, title: str) -> Non
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110)
     atomic_write_bytes(path, buf.getvalue())
+
+
+MAX_Z_NORM = 1e6  # ||Z|| of eq (21) beyond this makes kappa delta^2 overflow the linearised loop
 
 
 def parse_z_norm(text: str) -> float | str:
@@ -505,8 +732,9 @@ def parse_z_norm(text: str) -> float | str:
         v = float(text)
     except ValueError:
         v = float("nan")
-    if not (math.isfinite(v) and v >= 0):
-        raise UserError(f"--z-norm: must be a non-negative number or 'run', got {text!r}")
+    if not (math.isfinite(v) and 0 <= v <= MAX_Z_NORM):
+        raise UserError(f"--z-norm: must be a non-negative number or 'run' (numbers up to {MAX_Z_NORM:g}), "
+                        f"got {text[:40]!r}")
     return v
 
 

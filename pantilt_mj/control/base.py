@@ -4,10 +4,12 @@ A controller is an object with the hybrid law's array layout (``gains``,
 ``scal``, ``int_e``, ``mem``, ``phi``, ``out``; ``reset()``), an integer
 ``kind``, and the signals it records: ``signals`` (a tuple of
 :class:`~pantilt_mj.control.signals.Signal`, name, unit, meaning) and ``sig``
-(shape (len(signals), n), filled every tick). The loop's one compiled tick
-dispatches on ``kind`` (:func:`control_step`), so the compiled engine runs
-every built-in kind from the same cached callback, with no Python in the tick;
-the record gets one column block per declared signal, under its name.
+(shape (len(signals), n), filled every tick). Each built-in kind is a compiled
+kernel with a C entry (:mod:`pantilt_mj.control.kernel`); the loop's one
+compiled tick calls the controller's ``entry`` by address, so the compiled
+engine runs every kind, also one registered later (:func:`register_kind`),
+from the same cached callback, with no Python in the tick; the record gets
+one column block per declared signal, under its name.
 
 Built-in kinds (:data:`KINDS`): ``hybrid`` (the paper's law,
 :mod:`pantilt_mj.control.hybrid`), ``repetitive`` (the same kernel, learning term
@@ -31,53 +33,67 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
-import numba
 import numpy as np
 
 from .baselines import (B_GAMMA1, B_JN, B_KA, B_KD, B_KI, B_KP, B_ROWS, B_TQ, B_UPS_F, B_UPS_J, KIND_ADAPTIVE,
-                        KIND_ADAPTIVE_FULL, SIGNALS as BASELINE_SIGNALS, full_phi0,
+                        KIND_ADAPTIVE_FULL, ENTRY as BASELINE_ENTRY, SIGNALS as BASELINE_SIGNALS, full_phi0,
                         KIND_AFB, KIND_CT, KIND_DOB, KIND_PD, KIND_PID, baseline_step, nominal_scalars)
 from ..plant.dynamics import PlantParams, inertia
 from ..errors import UserError
-from .hybrid import G_TAUMAX, SIGNALS as HYBRID_SIGNALS, TorqueLimited, law_step
+from .hybrid import ENTRY as HYBRID_ENTRY, G_TAUMAX, SIGNALS as HYBRID_SIGNALS, TorqueLimited
+from .kind import KernelLaw, KindInfo, Tunable
 from .signals import Signal, signals_from
 
-__all__ = ["KINDS", "KindInfo", "control_step", "BaselineLaw", "ControllerContext", "UserController",
-           "load_user_controller", "find_user_module", "user_controller_unimported", "KIND_HYBRID", "KIND_USER",
-           "baseline_gains", "kind_keys"]
+__all__ = ["KINDS", "KindInfo", "Tunable", "tunables", "register_kind", "KernelLaw", "BaselineLaw", "ControllerContext",
+           "UserController", "load_user_controller", "find_user_module", "user_controller_unimported", "KIND_HYBRID",
+           "KIND_USER", "baseline_gains", "kind_keys"]
 
 KIND_HYBRID = 0
 KIND_USER = -1  # a user's controller: the Python engine calls it between the tick's halves
 
 
-@dataclass(frozen=True)
-class KindInfo:
-    """A built-in kind: its dispatch id, whether it reads q̂̈, the signals it records, its own keys."""
+def _decade(key: str, *default: float) -> Tunable:
+    """A key tuned over a decade either side of its default (eq 43-44, or the gain rule's value)."""
+    return Tunable(key, tuple(d / 10.0 for d in default), tuple(d * 10.0 for d in default))
 
-    kind: int
-    reads_acceleration: bool
-    signals: tuple[Signal, ...]
-    keys: tuple[str, ...]
 
-    @property
-    def signal(self) -> str:
-        """Deprecated (metrics' ``theta_hat_signal``, one release): the meaning of the kind's first signal."""
-        return self.signals[0].meaning if self.signals else "unused (NaN)"
+# the tunable keys' defaults: eq (43)-(44) and the rule (Kd = Λ + κδ0² + K1 = 71, 23; Kp = Kd Γ1; Ki = Kd Γ2),
+# classic AFB's K_a = J_n of the default model (kg·m²), the DOB's t_Q = 2 ε2 (s)
+_KP, _KD, _KI = _decade("Kp", 1420.0, 322.0), _decade("Kd", 71.0, 23.0), _decade("Ki", 1420.0, 460.0)
+_LAW = (_decade("Lambda", 40.0, 12.0), _decade("K1", 30.0, 10.0), _decade("Gamma1", 20.0, 14.0),
+        _decade("Gamma2", 20.0, 20.0))
 
 
 _PD_KEYS = ("Kp", "Kd", "model_scale", "gravity_compensation")
 _B = BASELINE_SIGNALS
+_E = BASELINE_ENTRY
+#: the registry: one entry per built-in kind (docs/controllers.md, "Adding a built-in kind"; register_kind)
 KINDS: dict[str, KindInfo] = {
-    "hybrid": KindInfo(KIND_HYBRID, True, HYBRID_SIGNALS, ()),
-    "repetitive": KindInfo(KIND_HYBRID, False, HYBRID_SIGNALS, ()),
-    "pd": KindInfo(KIND_PD, False, _B["pd"], _PD_KEYS),
-    "pid": KindInfo(KIND_PID, False, _B["pid"], ("Kp", "Kd", "Ki")),
-    "computed_torque": KindInfo(KIND_CT, False, _B["computed_torque"], ("Kp", "Kd", "model_scale")),
+    "hybrid": KindInfo(KIND_HYBRID, True, HYBRID_SIGNALS, (), HYBRID_ENTRY, tunable=_LAW),
+    "repetitive": KindInfo(KIND_HYBRID, False, HYBRID_SIGNALS, (), HYBRID_ENTRY, tunable=_LAW),
+    "pd": KindInfo(KIND_PD, False, _B["pd"], _PD_KEYS, _E, tunable=(_KP, _KD)),
+    "pid": KindInfo(KIND_PID, False, _B["pid"], ("Kp", "Kd", "Ki"), _E, tunable=(_KP, _KD, _KI)),
+    "computed_torque": KindInfo(KIND_CT, False, _B["computed_torque"], ("Kp", "Kd", "model_scale"), _E,
+                                tunable=(_KP, _KD)),
     "adaptive": KindInfo(KIND_ADAPTIVE, False, _B["adaptive"],
-                         ("Kd", "model_scale", "gravity_compensation", "adaptive_regressor")),
-    "dob": KindInfo(KIND_DOB, True, _B["dob"], ("Kp", "Kd", "model_scale", "dob_time_constant")),
-    "afb_classic": KindInfo(KIND_AFB, True, _B["afb_classic"], _PD_KEYS + ("Ka",)),
+                         ("Kd", "model_scale", "gravity_compensation", "adaptive_regressor"), _E,
+                         tunable=(_KD, _decade("Gamma1", 20.0, 14.0), _decade("Upsilon", 20.0, 20.0, 20.0, 20.0))),
+    "dob": KindInfo(KIND_DOB, True, _B["dob"], ("Kp", "Kd", "model_scale", "dob_time_constant"), _E,
+                    tunable=(_KP, _KD, _decade("dob_time_constant", 0.03))),
+    "afb_classic": KindInfo(KIND_AFB, True, _B["afb_classic"], _PD_KEYS + ("Ka", "afb_compensated"), _E,
+                            tunable=(_KP, _KD, _decade("Ka", 4.9, 1.57))),
 }
+
+
+def register_kind(name: str, info: KindInfo) -> None:
+    """Add built-in kind ``name`` (``controller.kind = name`` in scenarios): its module defines the kernel, its
+    entry, its signals and ``build``; this is the one line that makes it a kind (docs/controllers.md)."""
+    if not name.isidentifier() or name in KINDS:
+        raise ValueError(f"kind {name!r}: must be a new identifier (taken: {', '.join(KINDS)})")
+    if info.build is None:
+        raise ValueError(f"kind {name!r}: a registered kind needs build(ctx, keys)")
+    signals_from(info.signals, ("t",), f"kind {name!r}: signals")
+    KINDS[name] = info
 
 
 # the hybrid law's keys; the rule keys set every baseline's default gains (baseline_gains)
@@ -86,7 +102,7 @@ _HYBRID_KEYS = ("Gamma1", "Gamma2", "Lambda", "K1", "K2", "Upsilon", "kappa", "d
                 "memory_leak", "phi_min", "phi_max", "alpha", "alpha_margin", "period")
 _REPETITIVE_KEYS = ("Gamma1", "Gamma2", "Lambda", "K1", "kappa", "delta0", "delta1", "anti_windup", "q_filter_hz",
                     "memory_leak", "alpha", "alpha_margin", "period")
-_RULE_KEYS = ("Gamma1", "Gamma2", "Lambda", "kappa", "delta0")
+_RULE_KEYS = ("Gamma1", "Gamma2", "Lambda", "K1", "kappa", "delta0")
 
 
 def kind_keys(kind: str) -> set[str]:
@@ -101,24 +117,15 @@ def kind_keys(kind: str) -> set[str]:
     return {"params", "model_scale", "period"}
 
 
-@numba.njit(cache=True)
-def control_step(kind: int, k: int, est: np.ndarray, des: np.ndarray, gains: np.ndarray, scal: np.ndarray,
-                 int_e: np.ndarray, mem: np.ndarray, phi: np.ndarray, out: np.ndarray, sig: np.ndarray) -> None:
-    """One tick of the built-in controller ``kind`` (arrays as :func:`pantilt_mj.control.hybrid.law_step`)."""
-    if kind == KIND_HYBRID:
-        law_step(k, est, des, gains, scal, int_e, mem, phi, out, sig)
-    else:
-        baseline_step(kind, k, est, des, gains, scal, int_e, mem, phi, out, sig)
-
-
-def baseline_gains(Gamma1: np.ndarray, Gamma2: np.ndarray, Lambda: np.ndarray, kappa: float,
+def baseline_gains(Gamma1: np.ndarray, Gamma2: np.ndarray, Lambda: np.ndarray, K1: np.ndarray, kappa: float,
                    delta0: float) -> dict[str, np.ndarray]:
     """The baselines' default gains: the hybrid law's linear feedback at ‖Z‖ = 0 (docs/controllers.md).
 
-    The hybrid law applies (Λ + κδ0²) r_h with r_h = ė + Γ1 e + Γ2 ∫e (eq 14, 21), so Kd = Λ + κδ0²
+    Within one tick the hybrid law applies (Λ + κδ0²) r_h (eq 21) plus the learning term's K1 r_h (eq 22:
+    ϑ̂ = sat(ϑ̂(t − T)) + K1 r_h + K2 ë), with r_h = ė + Γ1 e + Γ2 ∫e (eq 14), so Kd = Λ + κδ0² + K1
     [N·m·s/rad], Kp = Kd Γ1 [N·m/rad], Ki = Kd Γ2 [N·m/(rad·s)].
     """
-    kd = np.asarray(Lambda, dtype=float) + kappa * delta0**2
+    kd = np.asarray(Lambda, dtype=float) + kappa * delta0**2 + np.asarray(K1, dtype=float)
     return {"Kd": kd, "Kp": kd * np.asarray(Gamma1, dtype=float), "Ki": kd * np.asarray(Gamma2, dtype=float)}
 
 
@@ -144,12 +151,13 @@ class BaselineLaw(TorqueLimited):
     dob_time_constant: float
     gravity_compensation: bool = True
     adaptive_regressor: str = "property4"
+    afb_compensated: bool = True
     kind: int = field(init=False)
     reads_acceleration: bool = field(init=False)
 
     def __post_init__(self) -> None:
         info = KINDS[self.name]
-        self.kind, self.reads_acceleration = info.kind, info.reads_acceleration
+        self.kind, self.reads_acceleration, self.entry = info.kind, info.reads_acceleration, info.entry.address
         n = self.n
         g = np.zeros((B_ROWS, n))
         for row, name in ((B_KP, "Kp"), (B_KD, "Kd"), (B_KI, "Ki"), (B_KA, "Ka")):
@@ -168,7 +176,7 @@ class BaselineLaw(TorqueLimited):
             raise UserError(f"controller.dob_time_constant: must be positive, got {self.dob_time_constant!r}")
         g[B_TQ] = self.dob_time_constant
         self.gains = g
-        self.scal = nominal_scalars(self.nominal, self.dt, self.gravity_compensation)
+        self.scal = nominal_scalars(self.nominal, self.dt, self.gravity_compensation, self.afb_compensated)
         self.int_e = np.zeros(n)
         self.mem = np.zeros((2, n))
         adaptive = self.kind == KIND_ADAPTIVE
@@ -190,8 +198,8 @@ class BaselineLaw(TorqueLimited):
 
     def update(self, k: int, est: np.ndarray, des: np.ndarray) -> np.ndarray:
         """One tick (Python entry, for tests and tools); returns the (4, n) outputs (``sig``: the signals)."""
-        control_step(self.kind, k, np.ascontiguousarray(est, dtype=float), np.ascontiguousarray(des, dtype=float),
-                     self.gains, self.scal, self.int_e, self.mem, self.phi, self.out, self.sig)
+        baseline_step(self.kind, k, np.ascontiguousarray(est, dtype=float), np.ascontiguousarray(des, dtype=float),
+                      self.gains, self.scal, self.int_e, self.mem, self.phi, self.out, self.sig)
         return self.out
 
 
@@ -240,7 +248,7 @@ class UserController(Protocol):
 class UserLaw(TorqueLimited):
     """A user's controller in the law's layout: the loop calls :meth:`step` between the tick's halves."""
 
-    kind = KIND_USER
+    kind, entry = KIND_USER, 0  # no compiled kernel
 
     def __init__(self, impl: UserController, n: int, tau_max: np.ndarray, signals: tuple[Signal, ...] = ()) -> None:
         self.impl, self.n = impl, n
@@ -287,6 +295,17 @@ class UserLaw(TorqueLimited):
         return ""
 
 
+def tunables(kind: str, search: Path | None = None) -> tuple[Tunable, ...]:
+    """The keys ``pantilt-mj tune`` may set for ``kind``: a built-in kind's declaration, or a user's class
+    attribute ``tunable`` (its keys then name ``[controller.params]`` entries, returned as ``params.KEY``)."""
+    if kind in KINDS:
+        return KINDS[kind].tunable
+    declared = getattr(_user_class(kind, search), "tunable", ())
+    if not all(isinstance(t, Tunable) for t in declared):
+        raise UserError(f"controller.kind: {kind}.tunable must be a tuple of pantilt_mj.control.Tunable")
+    return tuple(Tunable(f"params.{t.key}", t.low, t.high) for t in declared)
+
+
 class _NotImported:
     """A stand-in for a user's controller that was found but not imported (``validate`` without ``--import``):
     zero torque, so everything else of the loop can be built and checked."""
@@ -329,8 +348,8 @@ def find_user_module(spec: str, search: Path | None) -> Path:
     return Path(origin)
 
 
-def load_user_controller(spec: str, ctx: ControllerContext, search: Path | None) -> UserLaw:
-    """``"package.module:Name"`` → the built controller; ``search``: a folder tried first (the scenario's)."""
+def _user_class(spec: str, search: Path | None) -> type:
+    """The class ``"package.module:Name"`` names; ``search``: a folder tried first (the scenario's)."""
     mod_name, _, cls_name = spec.partition(":")
     if not mod_name or not cls_name.isidentifier():
         raise UserError(f"controller.kind: a user controller is 'package.module:Name', got {spec!r}")
@@ -350,6 +369,12 @@ def load_user_controller(spec: str, ctx: ControllerContext, search: Path | None)
     cls = getattr(module, cls_name, None)
     if cls is None:
         raise UserError(f"controller.kind: module {mod_name!r} has no {cls_name!r}")
+    return cls
+
+
+def load_user_controller(spec: str, ctx: ControllerContext, search: Path | None) -> UserLaw:
+    """``"package.module:Name"`` → the built controller; ``search``: a folder tried first (the scenario's)."""
+    cls = _user_class(spec, search)
     try:
         impl = cls(ctx)
     except UserError:

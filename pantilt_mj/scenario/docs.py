@@ -20,8 +20,8 @@ from pydantic.fields import FieldInfo
 from pydantic_core import PydanticUndefined
 
 from ..sim import events as ev
-from .schema import (Attribution, AttributionStep, Check, Compare, Controller, Encoder, Expect, Observer, Plant,
-                     Scenario, Simulation, Trajectory, Variant)
+from .schema import (Attribution, AttributionStep, Check, Compare, Controller, Encoder, Expect, Nominal, Observer,
+                     Plant, Scenario, Sensing, Simulation, Trajectory, Variant)
 
 __all__ = ["render", "main"]
 
@@ -262,8 +262,9 @@ def render() -> str:
         *_table(Scenario, skip=("path", "text")),
         "",
     ]
-    sections = [("simulation", Simulation), ("plant", Plant), ("trajectory", Trajectory), ("encoder", Encoder),
-                ("observer", Observer), ("controller", Controller)]
+    sections = [("simulation", Simulation), ("plant", Plant), ("nominal", Nominal), ("trajectory", Trajectory),
+                ("encoder", Encoder),
+                ("observer", Observer), ("sensing", Sensing), ("controller", Controller)]
     for name, model in sections:
         out += [f"## `[{name}]`", "", _doc(model), "", *_table(model), ""]
     out += ["## `[variants.NAME]`", "",
@@ -296,6 +297,11 @@ def render() -> str:
             "",
             "The event list is in each run's `metrics.json` (`events`), and the metrics over the window from the",
             "first event on are under `from_first_event` (ratios: `ratios.VARIANT.AXIS.from_first_event`).",
+            "A run with torque events (`torque_*`) is paired with its undisturbed twin (the same scenario, seed",
+            "and variant without them, run alongside): `axes.AXIS.disturbance` holds `rms_e_deg` and",
+            "`worst_e_deg` (RMS and largest |e_with − e_without|, deg) and `rms_tau` (RMS of τ_with − τ_without,",
+            "N·m), what the disturbance alone did (ratios: `ratios.VARIANT.AXIS.disturbance`); a run without",
+            "torque events has no such block.",
             ""]
     for cls in ev.EVENT_CLASSES:
         kind = typing.get_args(cls.model_fields["kind"].annotation)[0]
