@@ -10,7 +10,7 @@ from pathlib import Path
 
 from ..errors import UserError
 from ..output.files import Outputs
-from ..output.report import (WIDTH, format_attribution, format_estimates, format_learning_curves, format_robustness,
+from ..output.report import (WIDTH, format_attribution, format_disturbance, format_estimates, format_learning_curves, format_robustness,
                              format_tables, robustness_entry, robustness_files)
 from .common import (EXIT_CHECK, EXIT_DIVERGED, EXIT_INTERRUPTED, SCENARIO_HELP, add_command, chain,
                      declare_recording, engine_override, load, lock, log_run, log_to, out_top, preflight, progress_flag,
@@ -90,6 +90,10 @@ def _print_scenario(sc: object, summary: dict, runs: dict, out: Path, wide: bool
                  if r.metrics.get("controller", "hybrid") in ("hybrid", "adaptive")}  # kinds with adaptive estimates
     if estimates:
         print(format_estimates(estimates, labels))
+    disturbance = {name: {ax: a["disturbance"] for ax, a in r.metrics["axes"].items()} for name, r in runs.items()
+                   if all("disturbance" in a for a in r.metrics["axes"].values())}  # runs with torque events
+    if disturbance:
+        print("\n" + format_disturbance(disturbance, labels))
 
 
 def _check_line(ok: bool, metric: str, detail: str, wide: bool) -> str:

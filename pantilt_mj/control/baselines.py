@@ -1,10 +1,10 @@
 """Textbook baseline controllers beside the hybrid law, as compiled kernels over the law's array layout.
 
 Pure numpy + numba, no MuJoCo. Every baseline is one branch of
-:func:`baseline_step`, which has the signature of
-:func:`pantilt_mj.control.hybrid.law_step` (tick, estimates (3, n), desired (3, n),
-gains, scalars, integral, memory, Φ̂, outputs (5, n)), so the loop's one
-compiled tick runs any of them (:func:`pantilt_mj.control.base.control_step`).
+:func:`baseline_step`, a kind's kernel (:mod:`pantilt_mj.control.kernel`: variant = the
+baseline's KIND_*, tick, estimates (3, n), desired (3, n), gains, scalars, integral,
+memory, Φ̂, outputs (4, n), signals); the loop's one compiled tick calls it through
+:data:`ENTRY`.
 Outputs: rows e = q_d − q̂, r (the kernel's filtered error, or ė + (Kp/Kd) e),
 τ saturated to ±τ_max, τ unsaturated. Each kind records its own signals
 (:data:`SIGNALS`), written into its ``sig`` array.
@@ -47,12 +47,13 @@ import numba
 import numpy as np
 
 from .hybrid import G_ALPHA, G_TAUMAX, _sat, _sgn
+from .kernel import kernel_entry
 from .signals import Signal
 
 __all__ = ["baseline_step", "B_KP", "B_KD", "B_KI", "B_KA", "B_JN", "B_GAMMA1", "B_UPS_J", "B_UPS_F", "B_ROWS",
            "N_A", "N_B", "N_C", "N_D22", "N_J", "N_FV", "N_FS", "N_GM", "N_COMP", "N_LEN", "KIND_PD", "KIND_PID", "KIND_CT",
            "KIND_ADAPTIVE", "KIND_DOB", "KIND_AFB", "KIND_ADAPTIVE_FULL", "P_LEN", "nominal_scalars", "full_phi0",
-           "SIGNALS"]
+           "SIGNALS", "ENTRY"]
 
 # Slotine-Li's inertia entry is not an estimate of J (docs/controllers.md, "Identifiable parameters"): it carries the
 # link's inertia with the motor's (Property 4: J + D_jj lumped; the full regressor: a + J1, d22 + J2), so it is not
@@ -71,7 +72,7 @@ SIGNALS: dict[str, tuple[Signal, ...]] = {
                            "K_a (q̈_d − q̂̈))"),),
 }
 
-# Kind ids of the compiled dispatch (0 is the hybrid kernel, pantilt_mj.control.base).
+# The baselines' variants of ENTRY (their KindInfo.kind; the hybrid kernel's own entry has variant 0).
 KIND_PD, KIND_PID, KIND_CT, KIND_ADAPTIVE, KIND_DOB, KIND_AFB, KIND_ADAPTIVE_FULL = 1, 2, 3, 4, 5, 6, 7
 # Φ̂ of the full eq (6) regressor, identifiable: the constant terms of the inertia, a + J1 and d22 + J2 (kg·m²:
 # D11 + J1 = (a + J1) + b cos q2 + c cos² q2, D22 + J2; J and a, d22 share one column each, so only their sums are
@@ -287,3 +288,7 @@ def baseline_step(kind: int, k: int, est: np.ndarray, des: np.ndarray, gains: np
         out[2, j] = ts
         out[3, j] = tau
     return 0.0
+
+
+#: the baselines' C entry, which the tick calls (the variant: the baseline's KIND_*)
+ENTRY = kernel_entry(baseline_step)

@@ -168,6 +168,25 @@ class Observer(_Section):
     eps2: float | None = Field(None, gt=0, description=f"eq (4), s (default {_default(ObserverConfig, 'eps2')})")
 
 
+class Sensing(_Section):
+    """Where the controller's q̂̈ comes from, and the acceleration sensor's model (defaults:
+    pantilt_mj.sensing.accel.AccelSensorConfig, the ideal sensor)."""
+
+    acceleration: Literal["observer", "sensor"] = Field(
+        "observer", description="'observer': the CHGO's q̂̈ (eq 4); 'sensor': MuJoCo's joint acceleration after "
+                                "each physics step through the model below (q̂, q̂̇ still from the observer)")
+    noise_density: float | None = Field(None, ge=0, description="sensor white noise, rad/s²/√Hz (default 0)")
+    bias: float | None = Field(None, description="sensor bias, rad/s² (default 0)")
+    bandwidth_hz: float | None = Field(None, gt=0, description="first-order lag's corner, Hz (default: unlimited)")
+    latency_ticks: int | None = Field(None, ge=1, description="control ticks (default 1: the last physics step's q̈)")
+    quantisation: float | None = Field(None, ge=0, description="rad/s² per step (default 0: none)")
+
+    def config_kwargs(self) -> dict[str, object]:
+        """The keys set, as :class:`pantilt_mj.sensing.accel.AccelSensorConfig` arguments."""
+        kw = {k: v for k, v in self.model_dump(exclude={"acceleration"}).items() if v is not None}
+        return {"source": self.acceleration, **kw}
+
+
 class Controller(_Section):
     """The controller: ``kind`` picks it (docs/controllers.md); the hybrid law's gains (eq 14, 20-25) are
     diagonal entries, defaults eq (43)-(44); a baseline's gains default to the hybrid law's linear feedback."""
@@ -362,6 +381,7 @@ class Scenario(_Section):
     trajectory: Trajectory = Field(default_factory=Trajectory)
     encoder: Encoder = Field(default_factory=Encoder)
     observer: Observer = Field(default_factory=Observer)
+    sensing: Sensing = Field(default_factory=Sensing, description="[sensing]: the acceleration source")
     controller: Controller = Field(default_factory=Controller)
     variants: dict[str, Variant] = Field(default_factory=_default_variants, min_length=1,
                                          description="[variants.NAME]: the controller variants to run")
@@ -507,14 +527,26 @@ def _did_you_mean(raw_loc: tuple) -> str:
 
 
 def _format(err: ValidationError) -> str:
-    errors = err.errors()
-    # an unknown key first: a misspelt key is also reported as the right one missing
-    errors.sort(key=lambda x: x["type"] != "extra_forbidden")
-    e = errors[0]
+    """The first problem of a validation error, as one line naming its key."""
+    return _problems(err)[0]
+
+
+def _problems(err: ValidationError) -> list[str]:
+    """Every problem of a validation error, one line each naming its key (an unknown key first: a misspelt key is
+    also reported as the right one missing)."""
+    errors = sorted(err.errors(), key=lambda x: x["type"] != "extra_forbidden")
+    groups: dict[tuple, list[dict]] = {}
+    for e in errors:
+        groups.setdefault(tuple(_loc(e)), []).append(e)
+    return [_problem(same) for same in groups.values()]
+
+
+def _problem(same: list[dict]) -> str:
+    """One line for the errors pydantic reports at one location (several for a union's alternatives)."""
+    e = same[0]
     parts = _loc(e)
     loc = ".".join(parts)
     msg = e["msg"].removeprefix("Value error, ")
-    same = [x for x in errors if _loc(x) == parts]
     if len(same) > 1:  # a union (e.g. "trajectory" or a number): report the alternative that came closest
         specific = [x for x in same if x["type"] not in _ALTERNATIVE]
         if specific:
@@ -582,7 +614,8 @@ def scenario_from_dict(raw: dict, path: Path, text: str = "") -> Scenario:
     try:
         sc = Scenario(**raw)
     except ValidationError as exc:
-        raise ScenarioError(f"{path}: {_format(exc)}") from None
+        problems = [f"{path}: {m}" for m in _problems(exc)]
+        raise ScenarioError(problems[0], problems) from None
     sc.path, sc.text = path, text
     if not sc.name:
         problem = name_problem(path.stem)

@@ -38,13 +38,14 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..errors import UserError
+from ..errors import DiskFull, UserError, no_room
 from ..plant.model import JOINTS
 from .spec import Sweep
 from .store import METRICS, Store
 
 __all__ = ["run_task", "metric_row", "execute", "execute_all", "Executed", "WINDOW_PER_THREAD"]
 
+NO_ROOM_KEY = "_no_room"  # a row's key (never stored) when its run could not write for want of room
 WINDOW_PER_THREAD = 4  # tasks in flight per worker thread: enough to keep workers busy between results
 _RUN_LOCK = threading.Lock()  # mjcb_control is process-global: one run per process at a time
 
@@ -60,7 +61,12 @@ def metric_row(m: dict) -> dict:
     for ax in JOINTS:
         a = m["axes"][ax]
         for name in METRICS:
-            v = a["last_period"]["rms_e_deg"] if name == "last_period_rms_e_deg" else a.get(name)
+            if name == "last_period_rms_e_deg":
+                v = a["last_period"]["rms_e_deg"]
+            elif name.startswith("disturbance_"):  # the block is there only with torque events
+                v = a.get("disturbance", {}).get(name.removeprefix("disturbance_"))
+            else:
+                v = a.get(name)
             row[f"{ax}_{name}"] = _number(v)
     return row
 
@@ -114,8 +120,12 @@ def run_task(task: dict) -> dict:
         row.update(metric_row(vr.metrics))
         if task["record"]:
             _record(vr, Path(task["record"]), {"point": task["point"], **task["values"], **task["plant"]})
-    except UserError as exc:  # the run refused (a value, a user's controller): a failed row, the sweep goes on
-        row.update(status="failed", reason=_one_line(exc))
+    except Exception as exc:
+        if no_room(exc):  # a full disk is no result of the point's: not stored, the next --resume reruns it
+            return row | {NO_ROOM_KEY: _one_line(exc)}
+        if not isinstance(exc, UserError):
+            raise
+        row.update(status="failed", reason=_one_line(exc))  # the run refused (a value, a user's controller)
     row["point_wall_s"] = time.perf_counter() - t0
     return row
 
@@ -278,7 +288,11 @@ def execute_all(jobs: list[tuple[Sweep, Store]], workers: int | None = None, sch
             ac.add(submit(job))
         for fut in ac:
             st, task = pending.pop(fut.key)
-            st.add(_row_of(fut, task))
+            row = _row_of(fut, task)
+            if NO_ROOM_KEY in row:
+                raise DiskFull(f"{st.root}: point {row['point']} [{row['variant']}] seed {row['seed']}: "
+                               f"{row[NO_ROOM_KEY]}; the rows received are kept, --resume runs the others")
+            st.add(row)
             stats.runs += 1
             stats.wall_s = time.perf_counter() - t0
             if bar is not None:
