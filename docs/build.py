@@ -93,6 +93,24 @@ def _ratio_table(rows: list[tuple[str, str]], scenario: str) -> Callable[[str, P
     return post
 
 
+def _disturbance_table(rows: list[tuple[str, str]], scenario: str) -> Callable[[str, Path], str]:
+    """A Markdown table of the named variants' disturbance-only RMS e and RMS τ over the scenario's baseline
+    (each run less its undisturbed twin), read from ``compare.json``."""
+    def post(_stdout: str, tmp: Path) -> str:
+        import json
+
+        d = json.loads((tmp / scenario / "compare.json").read_text())
+        b = d["baseline"]
+        out = [f"| controller (default gains, one rule for all) | disturbance RMS e pan ÷ {b}'s | tilt ÷ {b}'s "
+               f"| disturbance RMS τ pan ÷ {b}'s |", "|---|---|---|---|"]
+        for key, what in rows:
+            r = {ax: d["ratios"][key][ax]["disturbance"] for ax in ("pan", "tilt")}
+            out.append(f"| {what} | {r['pan']['rms_e_deg']:.2f} | {r['tilt']['rms_e_deg']:.2f} "
+                       f"| {r['pan']['rms_tau']:.2f} |")
+        return "\n".join(out)
+    return post
+
+
 #: every generated block in the docs; the README's and docs' markers name these
 BLOCKS: dict[str, Block] = {
     "answer": Block(argv=("compare", "ablation", "--no-record", "--out", "{tmp}"), fence=False,
@@ -102,6 +120,12 @@ BLOCKS: dict[str, Block] = {
                                        ("plus_ff", "no-AFB + the inertia feedforward Ĵ q̈d alone"),
                                        ("plus_ff_meas", "no-AFB + feedforward from the measured q̂̈")],
                                       "ablation")),
+    "disturbance": Block(argv=("compare", "sine_disturbance", "--no-record", "--out", "{tmp}"), fence=False,
+                         light=True,
+                         post=_disturbance_table([("afb_classic", "PD + classic AFB, K_a = J_n (compensated)"),
+                                                  ("dob", "a disturbance observer"),
+                                                  ("computed_torque", "computed torque")],
+                                                 "sine_disturbance")),
     "estimators": Block(argv=("estimators",), light=True),
     "plant": Block(argv=("plant",), light=True),
     "paper-tables": Block(argv=("compare", "paper", "--no-record", "--out", "{tmp}"),
