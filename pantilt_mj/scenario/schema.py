@@ -535,9 +535,17 @@ def _problems(err: ValidationError) -> list[str]:
     """Every problem of a validation error, one line each naming its key (an unknown key first: a misspelt key is
     also reported as the right one missing)."""
     errors = sorted(err.errors(), key=lambda x: x["type"] != "extra_forbidden")
+    # a misspelt key is also reported as the right one missing: say it once, as the misspelling
+    meant = set()
+    for e in errors:
+        if e["type"] == "extra_forbidden":
+            m = re.search(r"did you mean '([^']+)'", _did_you_mean(e["loc"]))
+            if m:
+                meant.add((*_loc(e)[:-1], m.group(1)))
     groups: dict[tuple, list[dict]] = {}
     for e in errors:
-        groups.setdefault(tuple(_loc(e)), []).append(e)
+        if not (e["type"] == "missing" and tuple(_loc(e)) in meant):
+            groups.setdefault(tuple(_loc(e)), []).append(e)
     return [_problem(same) for same in groups.values()]
 
 
