@@ -19,7 +19,7 @@ from .plant.dynamics import alpha_bounds
 from .sensing.encoder import Encoder, EncoderConfig
 from .errors import UserError
 from .sim.events import compile_events, event_records, needs_noise
-from .control.base import KIND_USER, KINDS, BaselineLaw, ControllerContext, UserLaw, baseline_gains, load_user_controller
+from .control.base import KIND_COMPILED, KIND_USER, KINDS, BaselineLaw, ControllerContext, UserLaw, baseline_gains, load_user_controller
 from .plant.dynamics import inertia
 from .control.hybrid import G_ALPHA, G_TAUMAX, HybridLaw, LawConfig, gain_check
 from .sim.loop import ClosedLoop, RunResult
@@ -79,9 +79,11 @@ def build_loop(sc: Scenario, variant: str, seed: int | None = None, duration: fl
         enc_kw = {k: x for k, x in sc.encoder.model_dump(exclude={"side"}).items() if x is not None}
         obs_kw = {k: x for k, x in sc.observer.model_dump().items() if x is not None}
         obs_cfg = ObserverConfig(**obs_kw)
-        law = _controller(sc, cc, bool(v.afb), model, true, traj, dt, obs_cfg)
+        enc_cfg = EncoderConfig(**enc_kw)
+        law = _controller(sc, cc, bool(v.afb), model, true, traj, dt, obs_cfg, _kind_key(sc, variant),
+                          float(enc_cfg.counts_per_rev))
         seed = sc.simulation.seed if seed is None else seed
-        enc = Encoder(EncoderConfig(**enc_kw), n=2, seed=seed)
+        enc = Encoder(enc_cfg, n=2, seed=seed)
         obs = CascadedHGO(obs_cfg, n=2, dt=dt)
         actions, dist = compile_events(sc.events, model, law, enc, ticks, dt, seed, traj.period)
         loop = ClosedLoop(model=model, encoder=enc, observer=obs, law=law, desired=desired,
@@ -105,9 +107,18 @@ def _per_joint(v: object) -> np.ndarray | None:
     return np.asarray(v, dtype=float)
 
 
+def _kind_key(sc: Scenario, variant: str) -> str:
+    """The scenario key that set ``variant``'s controller kind (named in a user controller's errors)."""
+    own = sc.variants[variant].controller
+    return f"variants.{variant}.controller.kind" if own is not None and "kind" in own.model_fields_set \
+        else "controller.kind"
+
+
 def _controller(sc: Scenario, cc: object, afb: bool, model: object, true: object, traj: PaperTrajectory,
-                dt: float, obs_cfg: ObserverConfig) -> "HybridLaw | BaselineLaw | UserLaw":
-    """The controller ``controller.kind`` names, with its gains (docs/controllers.md, the gain rule)."""
+                dt: float, obs_cfg: ObserverConfig, kind_key: str = "controller.kind",
+                counts_per_rev: float = 16384.0) -> "HybridLaw | BaselineLaw | UserLaw":
+    """The controller ``controller.kind`` names, with its gains (docs/controllers.md, the gain rule);
+    ``kind_key``: where the kind was set, ``counts_per_rev``: the encoder's (both for a user's controller)."""
     kind = cc.kind
     tau_max = torque_limits(model)
     period = traj.period if cc.period == "trajectory" else float(cc.period)
@@ -121,8 +132,9 @@ def _controller(sc: Scenario, cc: object, afb: bool, model: object, true: object
         return _hybrid(LawConfig(**kw, afb=afb), cc, true, traj, dt, period, tau_max)
     if kind not in KINDS:
         ctx = ControllerContext(n=2, dt=dt, tau_max=tau_max, nominal=nominal, period=period,
-                                params=dict(cc.params or {}))
-        return load_user_controller(kind, ctx, sc.path.parent.resolve() if sc.path else None)
+                                params=dict(cc.params or {}), counts_per_rev=counts_per_rev)
+        where = sc.file_of(kind_key)  # the module sits beside the file that named it (this one, or one it extends)
+        return load_user_controller(kind, ctx, where.parent.resolve() if where else None, kind_key)
     hyb = LawConfig(**cc.law_kwargs())
     rule = baseline_gains(np.asarray(hyb.Gamma1), np.asarray(hyb.Gamma2), np.asarray(hyb.Lambda), hyb.kappa,
                           hyb.delta0)
@@ -157,9 +169,16 @@ def _hybrid(cfg: LawConfig, cc: object, true: object, traj: PaperTrajectory, dt:
 
 
 def run_variant(sc: Scenario, variant: str, seed: int | None = None, duration: float | None = None,
-                on_chunk: Callable[[Record, int, int], None] | None = None) -> VariantRun:
-    """Build and run one variant; KeyboardInterrupt propagates (``loop.result`` holds the partial run)."""
-    loop = build_loop(sc, variant, seed, duration, on_chunk)
+                on_chunk: Callable[[Record, int, int], None] | None = None,
+                loop: ClosedLoop | None = None) -> VariantRun:
+    """Build and run one variant; KeyboardInterrupt propagates (``loop.result`` holds the partial run).
+
+    ``loop``: one :func:`build_loop` already built for these arguments (a preflight's), run instead of
+    building another, so a user's controller class is built once per run."""
+    if loop is None:
+        loop = build_loop(sc, variant, seed, duration, on_chunk)
+    else:
+        loop.on_chunk = on_chunk
     seed = sc.simulation.seed if seed is None else seed
     q0 = None if sc.plant.q0 is None else np.asarray(sc.plant.q0)
     t0 = time.perf_counter()
@@ -201,7 +220,8 @@ def finish_variant(sc: Scenario, variant: str, seed: int, loop: ClosedLoop, resu
         "controller": kind,
         "reads_acceleration": reads_acc,
         # what the record's theta_hat column holds for this controller (control.KINDS)
-        "theta_hat_signal": KINDS[kind].signal if kind in KINDS else "unused (NaN)",
+        "theta_hat_signal": KINDS[kind].signal if kind in KINDS else (
+            "the compiled step's sig output" if loop.law.kind == KIND_COMPILED else "unused (NaN)"),
         "seed": seed,
         "status": result.status,
         "reason": result.reason,
@@ -211,6 +231,7 @@ def finish_variant(sc: Scenario, variant: str, seed: int, loop: ClosedLoop, resu
         "events": event_records(sc),
         # the criteria from the first event on (the whole run without events): what the stress did
         "from_first_event": window_metrics(result.record, min((e.start for e in sc.events), default=0.0)),
+        **({"controller_sources": loop.law.sources} if hasattr(loop.law, "sources") else {}),
         "version": __version__,
         "timing": {"wall_s": wall, "sim_per_wall": (m["t_end"] or 0.0) / wall if wall > 0 else None,
                    "engine": loop.engine},

@@ -2,8 +2,9 @@
 
 Exit codes: 0 success; 1 ``compare --check`` found an expectation that does
 not hold; 2 bad input (one line on stderr, nothing already written lost);
-3 a run diverged; 4 an internal error (a bug: traceback on stderr, nothing
-already written lost); 130 interrupted (Ctrl-C): partial results in
+3 a run diverged or failed (a user's controller raised: its traceback in
+error.txt beside the run's metrics); 4 an internal error (a bug: traceback on
+stderr, nothing already written lost); 130 interrupted (Ctrl-C): partial results in
 ``*.partial.*`` files, the previous results untouched.
 
 Every output goes through one :class:`pantilt_mj.output.files.Outputs` transaction
@@ -44,7 +45,7 @@ SCENARIO is a TOML file, or the name of a shipped one (e.g. 'paper', listed
 below). Results go to OUT/<scenario>/ (default OUT: runs). 'pantilt-mj COMMAND -h'
 describes each command.
 Exit codes: 0 ok, 1 a --check expectation failed, 2 bad input (one line, nothing
-written), 3 a run diverged, 4 internal error (a bug), 130 interrupted (partial
+written), 3 a run diverged or failed, 4 internal error (a bug), 130 interrupted (partial
 results in *.partial.* files, previous results untouched)."""
 
 
@@ -117,13 +118,14 @@ def _check_duration(args: argparse.Namespace, sc) -> None:  # noqa: ANN001
                         f"of {sc.path}, got {args.duration:g}")
 
 
-def _preflight(sc, variants: Sequence[str], args: argparse.Namespace) -> None:  # noqa: ANN001
-    """Build every variant's closed loop (model, overrides, events) before any output is touched."""
+def _preflight(sc, variants: Sequence[str], args: argparse.Namespace) -> dict:  # noqa: ANN001
+    """Build every variant's closed loop (model, overrides, events) before any output is touched; returns
+    the loops of users' controllers, for the run to use (their class is built once per run)."""
     from ..runner import build_loop
 
     _check_duration(args, sc)
-    for v in variants:
-        build_loop(sc, v, seed=args.seed, duration=args.duration)
+    loops = {v: build_loop(sc, v, seed=args.seed, duration=args.duration) for v in variants}
+    return {v: lp for v, lp in loops.items() if hasattr(lp.law, "sources")}
 
 
 def _check_viewer_flags(args: argparse.Namespace) -> None:
@@ -185,7 +187,15 @@ def cmd_plant(args: argparse.Namespace) -> int:
 
 # -- run / compare ----------------------------------------------------------
 def _exit_for(status: str) -> int:
-    return EXIT_DIVERGED if status == "diverged" else 0
+    return EXIT_DIVERGED if status in ("diverged", "failed") else 0
+
+
+def _error_file(outputs: Outputs, out: Path, vr=None) -> None:  # noqa: ANN001 - a runner.VariantRun
+    """A failed run's traceback goes to ``out/error.txt``; declared (as obsolete) before the run, written after."""
+    if vr is None:
+        outputs.discard(out / "error.txt")
+    elif vr.result.traceback:
+        outputs.write_text(out / "error.txt", vr.result.traceback)
 
 
 def _status_line(name: str, variant: str, metrics: dict) -> str:
@@ -288,16 +298,18 @@ def cmd_run(args: argparse.Namespace) -> int:
     if variant not in sc.variants:
         raise UserError(f"--variant: {variant!r} is not in {sc.path} (has {', '.join(sc.variants)})")
     _check_viewer_flags(args)
-    _preflight(sc, [variant], args)
+    loops = _preflight(sc, [variant], args)
     out = _top(args) / sc.name / variant
     outputs = Outputs(force=args.force)
     outputs.add(out / "metrics.json")
+    _error_file(outputs, out)
     _declare_recording(outputs, out / "run.rrd", args.no_record)
     with outputs:
         rec = _recorder(args, sc, outputs, out / "run.rrd", ["run"], variant)
         try:
             try:
-                vr = run_variant(sc, variant, seed=args.seed, duration=args.duration, on_chunk=_log_to(rec, "run"))
+                vr = run_variant(sc, variant, seed=args.seed, duration=args.duration, on_chunk=_log_to(rec, "run"),
+                                 loop=loops.get(variant))
             except KeyboardInterrupt as exc:
                 partial = getattr(exc, "partial", None)  # runner.RunInterrupted: the run up to Ctrl-C
                 if partial is None:
@@ -312,6 +324,7 @@ def cmd_run(args: argparse.Namespace) -> int:
                 print("interrupted", file=sys.stderr)
                 return EXIT_INTERRUPTED
             outputs.write_json(out / "metrics.json", vr.metrics)
+            _error_file(outputs, out, vr)
             _log_run(rec, "run", vr)
             if rec is not None:
                 rec.finish(vr.metrics)
@@ -398,8 +411,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     names = [sc.name for sc in scenarios]
     if len(set(names)) != len(names):
         raise UserError(f"scenario names must be unique in one compare, got {names}")
-    for sc in scenarios:
-        _preflight(sc, list(sc.variants), args)
+    loops = {sc.name: _preflight(sc, list(sc.variants), args) for sc in scenarios}
     multi = len(scenarios) > 1
     top = _top(args)
     outs = {sc.name: top / sc.name for sc in scenarios}
@@ -407,6 +419,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
     for sc in scenarios:
         out = outs[sc.name]
         outputs.add(out / "compare.json", *(out / v / "metrics.json" for v in sc.variants))
+        for v in sc.variants:
+            _error_file(outputs, out / v)
         _declare_recording(outputs, out / "compare.rrd", args.no_record)
     if multi:
         outputs.add(*_robustness_targets(top))
@@ -425,10 +439,12 @@ def cmd_compare(args: argparse.Namespace) -> int:
                 try:
                     for v in sc.variants:
                         on_chunk = _chain(progress.start(f"{sc.name} [{v}]", dt), _log_to(rec, v))
-                        vr = run_variant(sc, v, seed=args.seed, duration=args.duration, on_chunk=on_chunk)
+                        vr = run_variant(sc, v, seed=args.seed, duration=args.duration, on_chunk=on_chunk,
+                                         loop=loops[sc.name].pop(v, None))
                         progress.finish(length[sc.name])
                         runs[v] = vr
                         outputs.write_json(out / v / "metrics.json", vr.metrics)
+                        _error_file(outputs, out / v, vr)
                         _log_run(rec, v, vr)
                         if not multi or vr.metrics["status"] != "completed":
                             progress.say(_status_line(sc.name, v, vr.metrics), err=vr.metrics["status"] != "completed")
@@ -471,7 +487,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
                 else:
                     progress.close()
                     _print_scenario(sc, summary, runs, out)
-                if any(r.metrics["status"] == "diverged" and sc.expect.status_for(n) != "diverged"
+                if any(r.metrics["status"] in ("diverged", "failed") and sc.expect.status_for(n) != r.metrics["status"]
                        for n, r in runs.items()):
                     code = max(code, EXIT_DIVERGED)
                 if args.check:
@@ -580,6 +596,12 @@ def cmd_validate(args: argparse.Namespace) -> int:
             continue
         n = len(sc.events)
         print(f"{p}: ok ({', '.join(sc.variants)}" + (f"; {n} event{'s' * (n != 1)}" if n else "") + ")")
+        if args.merged:  # the table that runs: what the file extends merged in (scenario.extends)
+            from ..scenario.extends import merged_toml
+
+            chain = list(dict.fromkeys(sc.origins.values()))[::-1]  # this file, then what it extends
+            print(f"# {p} as it runs: {' extends '.join(str(f) for f in chain)}")
+            print(merged_toml(sc.raw))
     if failed and len(args.files) > 1:
         print(f"{failed} of {len(args.files)} files do not validate", file=sys.stderr)
     return EXIT_USAGE if failed else 0
@@ -760,6 +782,8 @@ def build_parser() -> argparse.ArgumentParser:
                 "Check scenario files (schema, plant overrides, events over the whole run) without running "
                 "them; every file is checked and each error reported; exit 2 if any fails.")
     s.add_argument("files", nargs="+", metavar="SCENARIO", help=scenario_help)
+    s.add_argument("--merged", action="store_true",
+                   help="also print each file as it runs: the scenarios it extends merged in, as TOML")
     s.set_defaults(func=cmd_validate)
 
     s = command("sweep", "run a sweep file's points on Dask and report the paired statistics",

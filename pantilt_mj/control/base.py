@@ -13,20 +13,16 @@ declares whether it reads the acceleration estimate q̂̈ and what its signal
 (the record's ``theta_hat`` column) is.
 
 A user's controller is ``controller.kind = "package.module:Name"``
-(:class:`UserController`, docs/controllers.md): a class built from a
-:class:`ControllerContext`; its ``step`` is called once per tick from
-Python, between the compiled sensing and actuation halves of the tick, on the
-Python engine. A step that raises, or returns τ of the wrong shape or not
-finite, ends the run ``diverged`` with a one-line reason.
+(:mod:`pantilt_mj.control.user`, docs/controllers.md): a class built from a
+:class:`ControllerContext`, loaded from the scenario's folder by path. A Python
+``step`` is called once per tick from Python on the Python engine; a compiled
+``compiled_step`` (:mod:`pantilt_mj.control.compiled`) is a branch of
+:func:`control_step`, on either engine.
 """
 
 from __future__ import annotations
 
-import importlib
-import sys
 from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Any, Protocol, runtime_checkable
 
 import numba
 import numpy as np
@@ -36,13 +32,15 @@ from .baselines import (B_GAMMA1, B_JN, B_KA, B_KD, B_KI, B_KP, B_ROWS, B_TQ, B_
                         KIND_AFB, KIND_CT, KIND_DOB, KIND_PD, KIND_PID, baseline_step, nominal_scalars)
 from ..plant.dynamics import PlantParams, inertia
 from ..errors import UserError
+from .compiled import KIND_COMPILED, NoJ, compiled_step
 from .hybrid import G_TAUMAX, law_step
+from .user import KIND_USER, ControllerContext, TickInputs, UserController, UserLaw, load_user_controller
 
 __all__ = ["KINDS", "KindInfo", "control_step", "BaselineLaw", "ControllerContext", "UserController",
-           "load_user_controller", "KIND_HYBRID", "KIND_USER", "baseline_gains", "kind_keys"]
+           "TickInputs", "UserLaw", "load_user_controller", "KIND_HYBRID", "KIND_USER", "KIND_COMPILED",
+           "baseline_gains", "kind_keys"]
 
 KIND_HYBRID = 0
-KIND_USER = -1  # a user's controller: the Python engine calls it between the tick's halves
 
 
 @dataclass(frozen=True)
@@ -96,15 +94,10 @@ def control_step(kind: int, k: int, est: np.ndarray, des: np.ndarray, gains: np.
     """One tick of the built-in controller ``kind`` (arrays as :func:`pantilt_mj.control.hybrid.law_step`)."""
     if kind == KIND_HYBRID:
         law_step(k, est, des, gains, scal, int_e, mem, phi, out)
+    elif kind == KIND_COMPILED:
+        compiled_step(k, est, des, gains, scal, int_e, mem, phi, out)
     else:
         baseline_step(kind, k, est, des, gains, scal, int_e, mem, phi, out)
-
-
-@dataclass(frozen=True)
-class _NoJ:
-    """``config`` of a controller without a Ĵ to record (the loop records J_hat as NaN)."""
-
-    has_J: bool = False
 
 
 @dataclass(frozen=True)
@@ -180,7 +173,7 @@ class BaselineLaw:
             self._phi0 = np.zeros(2 * n) if adaptive else np.full(2 * n, np.nan)
         self.phi = self._phi0.copy()
         self.out = np.zeros((5, n))
-        self.config = _WithJ() if adaptive else _NoJ()
+        self.config = _WithJ() if adaptive else NoJ()
 
     def reset(self) -> None:
         """Zero the integral and the observer/work memory; Φ̂ back to its initial value."""
@@ -193,112 +186,3 @@ class BaselineLaw:
         control_step(self.kind, k, np.ascontiguousarray(est, dtype=float), np.ascontiguousarray(des, dtype=float),
                      self.gains, self.scal, self.int_e, self.mem, self.phi, self.out)
         return self.out
-
-
-# -- controllers users bring ---------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class ControllerContext:
-    """What a user's controller is built from.
-
-    n joints; dt the control period (s); tau_max (n,) the actuator limits (N·m, the loop saturates anyway);
-    nominal: the plant model the controller may believe (scaled by ``controller.model_scale``); period: the
-    trajectory's T (s); params: the scenario's ``[controller.params]`` table, as given.
-    """
-
-    n: int
-    dt: float
-    tau_max: np.ndarray
-    nominal: PlantParams
-    period: float
-    params: dict[str, Any]
-
-
-@runtime_checkable
-class UserController(Protocol):
-    """A controller users bring: ``Name(ctx: ControllerContext)``.
-
-    ``reads_acceleration``: whether ``step`` reads q̂̈ (est[2]). ``reset()``: back to the initial state (called
-    at every run's start). ``step(k, est, des)`` → τ, shape (n,), N·m, before saturation; est and des are
-    (3, n) arrays (q, q̇, q̈ estimated; q_d, q̇_d, q̈_d), read-only views valid during the call only. A step may
-    be a numba-compiled function underneath (examples/custom_controller.py).
-    """
-
-    reads_acceleration: bool
-
-    def reset(self) -> None: ...
-
-    def step(self, k: int, est: np.ndarray, des: np.ndarray) -> np.ndarray: ...
-
-
-class UserLaw:
-    """A user's controller in the law's layout: the loop calls :meth:`step` between the tick's halves."""
-
-    kind = KIND_USER
-
-    def __init__(self, impl: UserController, n: int, tau_max: np.ndarray) -> None:
-        self.impl, self.n = impl, n
-        self.reads_acceleration = bool(getattr(impl, "reads_acceleration", True))
-        g = np.zeros((B_ROWS, n))
-        g[G_TAUMAX] = tau_max
-        self.gains = g
-        self.scal = np.zeros(1)
-        self.int_e = np.zeros(n)
-        self.mem = np.zeros((1, n))
-        self.phi = np.full(2 * n, np.nan)
-        self.out = np.zeros((5, n))
-        self.config = _NoJ()
-
-    def reset(self) -> None:
-        self.impl.reset()
-
-    def step(self, k: int, est: np.ndarray, des: np.ndarray) -> str:
-        """Fill ``out`` for tick k; returns '' or the one-line reason the controller failed."""
-        try:
-            tau = np.asarray(self.impl.step(k, est, des), dtype=float)
-        except Exception as exc:  # noqa: BLE001 - a user's bug ends the run, not the process
-            return f"controller fault at tick {k}: {type(exc).__name__}: {exc}".splitlines()[0]
-        if tau.shape != (self.n,):
-            return f"controller fault at tick {k}: step returned shape {tau.shape}, expected ({self.n},)"
-        if not np.all(np.isfinite(tau)):
-            return f"controller fault at tick {k}: step returned a non-finite torque {tau.tolist()}"
-        lim = self.gains[G_TAUMAX]
-        self.out[0] = des[0] - est[0]
-        self.out[1] = des[1] - est[1]
-        self.out[2] = np.clip(tau, -lim, lim)
-        self.out[3] = np.nan
-        self.out[4] = tau
-        return ""
-
-
-def load_user_controller(spec: str, ctx: ControllerContext, search: Path | None) -> UserLaw:
-    """``"package.module:Name"`` → the built controller; ``search``: a folder tried first (the scenario's)."""
-    mod_name, _, cls_name = spec.partition(":")
-    if not mod_name or not cls_name.isidentifier():
-        raise UserError(f"controller.kind: a user controller is 'package.module:Name', got {spec!r}")
-    added = search is not None and str(search) not in sys.path
-    if added:
-        sys.path.insert(0, str(search))
-    try:
-        module = importlib.import_module(mod_name)
-    except ImportError as exc:
-        where = f" (looked in {search} and the installed packages)" if search else ""
-        raise UserError(f"controller.kind: cannot import {mod_name!r}{where}: {exc}") from None
-    except Exception as exc:  # noqa: BLE001 - the user's module fails while importing: its reason, one line
-        raise UserError(f"controller.kind: importing {mod_name!r} failed: {type(exc).__name__}: {exc}") from None
-    finally:
-        if added:
-            sys.path.remove(str(search))
-    cls = getattr(module, cls_name, None)
-    if cls is None:
-        raise UserError(f"controller.kind: module {mod_name!r} has no {cls_name!r}")
-    try:
-        impl = cls(ctx)
-    except UserError:
-        raise
-    except Exception as exc:  # noqa: BLE001 - the user's constructor: its reason, one line
-        raise UserError(f"controller.kind: {spec} could not be built: {type(exc).__name__}: {exc}") from None
-    if not isinstance(impl, UserController):
-        raise UserError(f"controller.kind: {spec} must have reads_acceleration, reset() and step(k, est, des)")
-    return UserLaw(impl, ctx.n, ctx.tau_max)

@@ -25,6 +25,7 @@ acceleration is computed), i.e. one physics step old.
 from __future__ import annotations
 
 import sys
+import traceback
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
@@ -36,7 +37,7 @@ from ..control.base import KIND_USER
 from ..control.hybrid import HybridLaw
 from ..plant.dynamics import PlantParams
 from ..plant.model import JOINTS, drive_joint, encoder_qadr
-from ..sensing.encoder import Encoder
+from ..sensing.encoder import ENC_CPR, Encoder
 from ..sensing.observer import CascadedHGO
 from .record import Record
 from .tick import REASONS, STATUS_FAULT, STATUS_OK, _actuate, _sense, _tick, _true_state, loop_callback_installed
@@ -61,12 +62,15 @@ class Action:
 
 @dataclass
 class RunResult:
-    """What a run produced. ``status``: completed, diverged or interrupted."""
+    """What a run produced. ``status``: completed, diverged (the loop: a bound, a non-finite value), failed
+    (the controller's code: an exception, a wrong shape) or interrupted; ``traceback``: a failed run's
+    traceback ('' otherwise)."""
 
     record: Record
     status: str
     t_end: float
     reason: str = ""
+    traceback: str = ""
 
 
 class installed_control:
@@ -199,6 +203,7 @@ class ClosedLoop:
         except Exception as exc:  # noqa: BLE001 - as the compiled engine: the run ends, the process goes on
             print(f"pantilt_mj: tick {k}: {type(exc).__name__}: {exc}", file=sys.stderr)
             self._stop, self._reason = k, REASONS[STATUS_FAULT]
+            self._traceback = traceback.format_exc()
             d.ctrl[:] = 0.0
             return
         self._k = k + 1
@@ -222,11 +227,13 @@ class ClosedLoop:
         des.flags.writeable = False  # a view: the loop's desired array itself stays writable
         est.flags.writeable = False
         try:
-            reason = self.law.step(k, est, des)
+            reason, failed = self.law.step(k, est, des, work[1], enc_p[ENC_CPR])
         finally:
             est.flags.writeable = True
         if reason:
             self._stop, self._reason = k, reason
+            if failed:
+                self._traceback = self.law.traceback or reason + "\n"
             d.ctrl[:] = 0.0
             return -1
         return _actuate(k, self.control_dt, d.qpos, d.qvel, d.qacc, d.ctrl, d.qfrc_applied, dadr, uadr, des, dist,
@@ -253,6 +260,7 @@ class ClosedLoop:
         self._k, self._ai, self._t_next = 0, pre, -0.5 * m.opt.timestep
         self._stop = self.ticks
         self._reason = ""
+        self._traceback = ""
 
     def _warning(self) -> str:
         bad = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS,
@@ -302,8 +310,9 @@ class ClosedLoop:
             self.result = RunResult(self.record, "interrupted", self._t_end(), "interrupted by the user")
             raise
         if self._reason:
-            status = "diverged"
-        self.result = RunResult(self.record, status, self._t_end(), self._reason)
+            # a fault in the tick kernel (an exception) or in a user's step is the code's, not the loop's
+            status = "failed" if self._traceback or self._reason == REASONS[STATUS_FAULT] else "diverged"
+        self.result = RunResult(self.record, status, self._t_end(), self._reason, self._traceback)
         return self.result
 
     def _t_end(self) -> float:

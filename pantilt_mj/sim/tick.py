@@ -17,8 +17,9 @@ import numba
 import numpy as np
 
 from ..control.base import control_step
+from ..control.compiled import KIND_COMPILED, encoder_inputs
 from ..control.hybrid import G_TAUMAX
-from ..sensing.encoder import encoder_read
+from ..sensing.encoder import ENC_CPR, encoder_read
 from ..sensing.observer import chgo_step
 from .record import FIELDS
 
@@ -152,6 +153,8 @@ def _tick(
     des = desired[k]
     if true_state:
         _true_state(qpos, qvel, qacc, qadr, dadr, est)
+    if kind == KIND_COMPILED:  # a user's compiled step also reads the encoder (control.compiled)
+        encoder_inputs(work[1], enc_params[ENC_CPR], mem)
     control_step(kind, k, est, des, gains, scal, int_e, mem, phi, law_out)
     return _actuate(k, dt, qpos, qvel, qacc, ctrl, qfrc, dadr, uadr, des, dist, gains, phi, work, est, law_out,
                     row, afb, cogging)

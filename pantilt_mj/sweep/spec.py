@@ -50,6 +50,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from ..errors import ScenarioError, UserError
 from ..plant.model import JOINTS, load_model, read_params
+from ..scenario.extends import read_table
 from ..scenario.schema import Scenario, _format, scenario_from_dict
 
 __all__ = ["Axis", "SweepFile", "Point", "Sweep", "load_sweep", "PERTURBED", "perturbation_columns"]
@@ -187,6 +188,7 @@ class Sweep:
     variants: list[str]
     points: list[Point]
     columns: dict[str, str]  # axis column → "float64" | "int64" | "bool" | "string" (JSON text for lists)
+    user_modules: dict[str, str] = field(default_factory=dict)  # resolved path → sha256 of users' controller code
 
     @property
     def sweep_sha256(self) -> str:
@@ -313,15 +315,11 @@ def load_sweep(path: str | Path) -> Sweep:
         raise UserError(f"{path}: {_format(exc)}") from None
 
     base_path = (path.parent / spec.base).resolve()
-    try:
-        base_text = base_path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError):
-        raise _fail(path, "base", f"cannot read the base scenario, got {spec.base!r}") from None
-    try:
-        base_raw = tomllib.loads(base_text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{base_path}: TOML syntax error: {exc}") from None
-    base = scenario_from_dict(copy.deepcopy(base_raw), base_path, base_text)
+    if not base_path.is_file():
+        raise _fail(path, "base", f"cannot read the base scenario, got {spec.base!r}")
+    table = read_table(base_path)  # with what it extends merged in; its text covers those files too
+    base_raw, base_text = table.raw, table.text
+    base = scenario_from_dict(copy.deepcopy(base_raw), base_path, base_text, table.origins)
 
     variants = spec.variants or list(base.variants)
     for v in variants:
@@ -357,7 +355,7 @@ def load_sweep(path: str | Path) -> Sweep:
             values[ax.column] = json.dumps(val) if columns[ax.column] == "string" else val
         where = ", ".join(f"{c}={v}" for c, v in values.items()) or "base"
         try:
-            sc = scenario_from_dict(copy.deepcopy(point_raw), base_path, base_text)
+            sc = scenario_from_dict(copy.deepcopy(point_raw), base_path, base_text, table.origins)
         except ScenarioError as exc:
             msg = str(exc).removeprefix(f"{base_path}: ")
             raise _fail(path, f"point {pid} ({where})", msg) from None
@@ -390,10 +388,11 @@ def _check_builds(sweep: Sweep, points: list[Point]) -> None:
     from ..runner import build_loop
 
     for p in points:
-        sc = scenario_from_dict(sweep.scenario_table(p), sweep.base_path, sweep.base_text)
+        sc = scenario_from_dict(sweep.scenario_table(p), sweep.base_path, sweep.base_text, sweep.base.origins)
         for v in sweep.variants:
             try:
-                build_loop(sc, v, duration=2.0 / sc.simulation.control_rate)
+                loop = build_loop(sc, v, duration=2.0 / sc.simulation.control_rate)
+                sweep.user_modules.update(getattr(loop.law, "sources", {}))  # what users' controllers load
             except UserError as exc:
                 where = ", ".join(f"{c}={x}" for c, x in p.values.items()) or "base"
                 msg = str(exc).removeprefix(f"{sweep.base_path}: ")
