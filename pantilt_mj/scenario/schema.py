@@ -324,6 +324,13 @@ class Scenario(_Section):
         """The file that set the dotted ``key`` (this file, or one it extends); None without a file."""
         return origin_of(self.origins, key, self.path) if self.path else None
 
+    def pick_variant(self, variant: str | None) -> str:
+        """``variant``, or the first when None; a one-line ``--variant`` error when the scenario has no such variant."""
+        variant = variant or next(iter(self.variants))
+        if variant not in self.variants:
+            raise UserError(f"--variant: {variant!r} is not in {self.path} (has {', '.join(self.variants)})")
+        return variant
+
     def controller_for(self, variant: str) -> Controller:
         """[controller] with the variant's overrides merged in."""
         v = self.variants[variant]
