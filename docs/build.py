@@ -103,6 +103,8 @@ BLOCKS: dict[str, Block] = {
                                       "ablation")),
     "estimators": Block(argv=("estimators",), light=True),
     "plant": Block(argv=("plant",), light=True),
+    "linear-compiled": Block(argv=("linear", str(ROOT / "examples" / "compiled_controller.toml"), "--variant",
+                                   "compiled", "--out", "{tmp}"), select=(r"^  pan:", r"k_q 182")),
     "paper-tables": Block(argv=("compare", "paper", "--no-record", "--out", "{tmp}"),
                           select=(r"^Table 1\.", r"^estimates with AFB, W")),
 }

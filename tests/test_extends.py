@@ -14,24 +14,11 @@ import pytest
 from pantilt_mj.errors import ScenarioError
 from pantilt_mj.library import model_file
 from pantilt_mj.scenario.schema import load_scenario
+from test_user_controllers import PD
 
 CLI = [sys.executable, "-m", "pantilt_mj.cli"]
 
-MINE = '''import numpy as np
-
-
-class C:
-    reads_acceleration = False
-
-    def __init__(self, ctx):
-        pass
-
-    def reset(self):
-        pass
-
-    def step(self, k, est, des):
-        return np.array([820.0, 182.0]) * (des[0] - est[0]) + np.array([41.0, 13.0]) * (des[1] - est[1])
-'''
+MINE = PD.format(kp=[820.0, 182.0], kd=[41.0, 13.0])  # a user's PD (tests/test_user_controllers.py)
 
 
 def test_three_lines_run_the_papers_variants_and_the_users(tmp_path: Path) -> None:

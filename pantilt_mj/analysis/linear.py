@@ -109,14 +109,15 @@ def closed_loop(ax: AxisLoop, J_hat: float) -> StateSpace:
     """The sampled closed loop of one axis at a frozen Ĵ (kg·m²), input u = the memory's output (N·m).
 
     State: [q, q̇, the encoder's L delayed readings, the CHGO's 4 states (none for
-    the true state), ∫e, the d delayed torques]. Each signal below is a row of
+    the true state), ∫e (none when Γ2 = 0), the d delayed torques]. Each signal below is a row of
     coefficients over [state, u], built in the order ``hybrid.law_step`` computes it.
     """
     L, d = int(ax.latency), int(ax.delay)
     no = 0 if ax.Ad is None else 4
     if ax.Ad is None and (J_hat != 0.0 or ax.K2 != 0.0):
         raise ValueError("the true-state model has no acceleration estimate: J_hat and K2 must be 0")
-    iq, iv, ib, io, ii, ic = 0, 1, 2, 2 + L, 2 + L + no, 3 + L + no
+    ni = 1 if ax.Gamma2 != 0.0 else 0  # no ∫e state without Γ2 (it would be a pole at z = 1 outside the loop)
+    iq, iv, ib, io, ii, ic = 0, 1, 2, 2 + L, 2 + L + no, 2 + L + no + ni
     n = ic + d
     unit = np.eye(n + 1)
     q, v = unit[iq], unit[iv]
@@ -129,7 +130,7 @@ def closed_loop(ax: AxisLoop, J_hat: float) -> StateSpace:
         obs_next = ax.Ad @ unit[io:io + 4] + np.outer(ax.Bd, y)
         q_hat, v_hat, a_hat = obs_next[0], obs_next[2], obs_next[3]
     e, ed, edd = -q_hat, -v_hat, -a_hat  # eq (12), reference 0
-    int_next = unit[ii] + ax.dt * e
+    int_next = unit[ii] + ax.dt * e if ni else np.zeros(n + 1)
     r = ed + ax.Gamma1 * e + ax.Gamma2 * int_next  # eq (14)
     tau = (ax.Lambda + ax.robust_gain + ax.K1) * r + ax.K2 * edd + unit[n]  # eq (21), (22): ϑ̂ = u + K1 r + K2 ë
     if ax.acc_feedback:
@@ -143,7 +144,8 @@ def closed_loop(ax: AxisLoop, J_hat: float) -> StateSpace:
         rows[ib] = q
         rows[ib + 1:ib + L] = unit[ib:ib + L - 1]
     rows[io:io + no] = obs_next
-    rows[ii] = int_next
+    if ni:
+        rows[ii] = int_next
     if d:
         rows[ic] = tau
         rows[ic + 1:ic + d] = unit[ic:ic + d - 1]
@@ -290,7 +292,8 @@ def axis_loops(sc, variant: str, z_norm: float, delay_ticks: int | None = None) 
     ``simulation.compute_delay_ticks`` where that key exists, else 0.
     """
     from ..plant.dynamics import inertia
-    from ..control.hybrid import G_GAMMA1, G_GAMMA2, G_K1, G_K2, G_LAMBDA, S_AFB, S_DELTA0, S_DELTA1, S_DESIRED, S_KAPPA
+    from ..control.hybrid import (G_GAMMA1, G_GAMMA2, G_K1, G_K2, G_LAMBDA, S_AFB, S_DELTA0, S_DELTA1, S_DESIRED,
+                                  S_KAPPA, S_LEN, HybridLaw)
     from ..plant.model import JOINTS
     from ..runner import build_loop
     from ..trajectory import PaperTrajectory
@@ -300,23 +303,32 @@ def axis_loops(sc, variant: str, z_norm: float, delay_ticks: int | None = None) 
     if delay_ticks is None:
         delay_ticks = int(getattr(sc.simulation, "compute_delay_ticks", 0) or 0)
     law, obs, p = loop.law, loop.observer, loop.true_params
-    g, s = law.gains, law.scal
     T = loop.reference_period
     t = 4 * T + np.linspace(0.0, T, 4096, endpoint=False)  # one steady period, as dynamics.alpha_bounds
     q_mean = PaperTrajectory(start=sc.trajectory.start).sample(t).q.mean(axis=0)  # as runner builds it
     D = inertia(p, q_mean, with_motor=False)
-    robust = s[S_KAPPA] * (s[S_DELTA0] + s[S_DELTA1] * z_norm) ** 2  # eq (21) at ‖Z‖0
-    taps, leak = _memory_read(s)
-    afb = s[S_AFB] != 0.0
+    numeric = not isinstance(law, HybridLaw)  # any other controller: its step's gains by finite differences
+    if numeric:
+        from .numeric import axis_loop, operating_point, step_gains
+
+        k_num = step_gains(law, *operating_point(q_mean))
+        g, s = np.zeros((G_K2 + 1, len(JOINTS))), np.zeros(S_LEN)
+        robust, taps, leak, afb = 0.0, (1.0,), 0.0, False
+    else:
+        g, s = law.gains, law.scal
+        robust = s[S_KAPPA] * (s[S_DELTA0] + s[S_DELTA1] * z_norm) ** 2  # eq (21) at ‖Z‖0
+        taps, leak = _memory_read(s)
+        afb = s[S_AFB] != 0.0
     out = []
     for j, name in enumerate(JOINTS):
-        out.append(AxisLoop(
+        ax = AxisLoop(
             name=name, M=float(p.J[j] + D[j, j]), J_motor=float(p.J[j]), D_jj=float(D[j, j]), Fv=float(p.Fv[j]),
             dt=loop.control_dt, Ad=obs.Ad[j].copy(), Bd=obs.Bd[j].copy(),
             Gamma1=float(g[G_GAMMA1, j]), Gamma2=float(g[G_GAMMA2, j]), Lambda=float(g[G_LAMBDA, j]),
             K1=float(g[G_K1, j]), K2=float(g[G_K2, j]) if afb else 0.0, robust_gain=float(robust),
             acc_feedback=bool(afb and s[S_DESIRED] == 0.0),
-            latency=int(loop.encoder.config.latency_samples), delay=delay_ticks, memory_taps=taps, memory_leak=leak))
+            latency=int(loop.encoder.config.latency_samples), delay=delay_ticks, memory_taps=taps, memory_leak=leak)
+        out.append(axis_loop(ax, k_num[j]) if numeric else ax)
     return out
 
 
@@ -367,9 +379,10 @@ def report(sc, variant: str, z_norm: float | str = 0.0, J_hat: list[float] | str
         raise UserError(f"--delay-ticks: must be a non-negative integer, got {delay_ticks}")
     if duration is not None and not (math.isfinite(duration) and duration > 0):
         raise UserError(f"--duration: must be positive, got {duration}")
-    if sc.controller_for(variant).kind != "hybrid":
-        raise UserError(f"--variant: the linear analysis is of the hybrid law; {variant!r} runs controller kind "
-                        f"{sc.controller_for(variant).kind!r}")
+    kind = sc.controller_for(variant).kind
+    if kind != "hybrid" and (J_hat is not None or z_norm != 0.0):
+        raise UserError(f"--{'j-hat' if J_hat is not None else 'z-norm'}: of the hybrid law only; {variant!r} runs "
+                        f"controller kind {kind!r} (linearised numerically: analysis.numeric)")
     if J_hat == "run" and not sc.variants[variant].afb:
         raise UserError(f"--j-hat run: variant {variant!r} has no J^ (afb = false)")
     run: dict[str, object] | None = None
@@ -396,9 +409,20 @@ def report(sc, variant: str, z_norm: float | str = 0.0, J_hat: list[float] | str
         J = np.asarray(J_hat, dtype=float)
         if J.shape != (len(loops),) or not np.all(np.isfinite(J)):
             raise UserError(f"--j-hat: must be {len(loops)} finite numbers (one per axis) or 'run', got {J_hat!r}")
+    axes = analyse(loops, J)
+    if kind != "hybrid":  # no learning memory in the numeric model: its gain would be 1 by construction
+        for a in axes.values():
+            a.update(learning_gain_peak=None, learning_gain_peak_hz=None, learning_gain_dc=None)
+            a["_plot"]["learning_gain"] = []
     return {
         "scenario": sc.name,
         "variant": variant,
+        "controller": kind,
+        "linearisation": "analytic (the hybrid law)" if kind == "hybrid" else (
+            "numeric: the step's gains k_q, k_v, k_a by central differences at the trajectory's mean pose "
+            "(analysis.numeric); the step's own state is held there"),
+        "step_gains": None if kind == "hybrid" else {
+            ax.name: {"k_q": ax.Lambda * ax.Gamma1, "k_v": ax.Lambda, "k_a": ax.K2} for ax in loops},
         "dt_s": loops[0].dt,
         "z_norm": z0,
         "z_norm_source": "run" if z_norm == "run" else "option",
@@ -408,7 +432,7 @@ def report(sc, variant: str, z_norm: float | str = 0.0, J_hat: list[float] | str
         "memory_read_taps": len(loops[0].memory_taps),
         "memory_leak": loops[0].memory_leak,
         "run": run,
-        "axes": analyse(loops, J),
+        "axes": axes,
     }
 
 
@@ -443,11 +467,16 @@ def format_report(rep: dict[str, object]) -> str:
             f"{a['spectral_radius']:.6f} ({'stable' if a['stable'] else 'UNSTABLE'})"
             + ("" if ld is None else f", least-damped pole {ld['freq_hz']:.3g} Hz, damping {ld['damping']:.3g}"),
             "    the loop is unstable at this J^: no learning gain or sensitivity" if not a["stable"] else
-            f"    learning gain |Q(1 + K1 P)| peak {a['learning_gain_peak']:.3f} "
-            f"at {a['learning_gain_peak_hz']:.3g} Hz "
-            f"(DC {a['learning_gain_dc']:.3f}; above 1: the memory amplifies that frequency every period); "
-            f"sensitivity peak {a['sensitivity_peak']:.3f} at {a['sensitivity_peak_hz']:.3g} Hz",
+            (f"    learning gain |Q(1 + K1 P)| peak {a['learning_gain_peak']:.3f} "
+             f"at {a['learning_gain_peak_hz']:.3g} Hz "
+             f"(DC {a['learning_gain_dc']:.3f}; above 1: the memory amplifies that frequency every period); "
+             if a["learning_gain_peak"] is not None else "    no learning memory in the model; ")
+            + f"sensitivity peak {a['sensitivity_peak']:.3f} at {a['sensitivity_peak_hz']:.3g} Hz",
         ]
+        if rep.get("step_gains"):
+            k = rep["step_gains"][name]
+            lines.append(f"    {rep['controller']} linearised numerically: k_q {k['k_q']:.6g} N·m/rad, "
+                         f"k_v {k['k_v']:.6g} N·m·s/rad, k_a {k['k_a']:.6g} N·m·s²/rad")
     return "\n".join(lines)
 
 
@@ -485,7 +514,8 @@ def write_png(axes: dict[str, dict[str, object]], path: Path, title: str) -> Non
         row[2].axhline(1.0, color="k", lw=0.8)
         if row[2].get_legend_handles_labels()[0]:
             row[2].legend(loc="lower left", fontsize=8)
-        peak = ("unstable at the evaluated Ĵ" if not a["stable"] else
+        peak = ("unstable at the evaluated Ĵ" if not a["stable"] else "no learning memory"
+                if a["learning_gain_peak"] is None else
                 f"peak {a['learning_gain_peak']:.3g} at {a['learning_gain_peak_hz']:.3g} Hz")
         row[2].set(xlabel="frequency (Hz)", ylabel="|Q (1 + K1 P)| per period",
                    title=f"{name}: learning gain per period ({peak})")
