@@ -24,19 +24,20 @@ _KP, _KD, _GM = 0, 2, 4
 @numba.njit(cache=True)
 def pd_step(k: int, est: np.ndarray, des: np.ndarray, tau_max: np.ndarray, enc: np.ndarray, params: np.ndarray,
             state: np.ndarray, sig: np.ndarray, tau: np.ndarray) -> None:
-    """τ = Kp (q_d − q̂) + Kd (q̇_d − q̂̇) + G(q̂), G = (0, ½ m2 g l2 cos q̂2) (eq 5); sig: G (N·m)."""
+    """τ = Kp (q_d − q̂) + Kd (q̇_d − q̂̇) + G(q̂), G = (0, ½ m2 g l2 cos q̂2) (eq 5); sig[0]: G (N·m)."""
     for j in range(est.shape[1]):
         e = des[0, j] - est[0, j]
         ed = des[1, j] - est[1, j]
         g = params[_GM] * math.cos(est[0, 1]) if j == 1 else 0.0
         tau[j] = params[_KP + j] * e + params[_KD + j] * ed + g
-        sig[j] = g
+        sig[0, j] = g
 
 
 class PD:
     """PD + gravity compensation; ``params``: Kp (N·m/rad) and Kd (N·m·s/rad), one entry per joint."""
 
     reads_acceleration = False
+    signals = (("G_hat", "N·m", "gravity compensation Ĝ(q̂) (eq 5)"),)  # the built-in pd's
     compiled_step = pd_step
 
     def __init__(self, ctx: ControllerContext) -> None:

@@ -205,11 +205,12 @@ def probe(k, est, des, tau_max, enc, params, state, sig, tau):
     state[0] += 1.0
     for j in range(est.shape[1]):
         tau[j] = 820.0 * (des[0, j] - est[0, j]) + 41.0 * (des[1, j] - est[1, j])
-        sig[j] = tau_max[j] if params[0] == 0.0 else enc[int(params[0]) % 2, j]
+        sig[0, j] = tau_max[j] if params[0] == 0.0 else enc[int(params[0]) % 2, j]
 
 
 class P:
     reads_acceleration = False
+    signals = (("told", "", "what the step is told: limits, encoder angle or counts"),)
     compiled_step = probe
 
     def __init__(self, ctx):
@@ -238,24 +239,24 @@ def test_the_compiled_example_equals_the_builtin_and_both_engines_agree_to_the_b
         recs[v, engine] = vr.record
     a, b, c = recs["compiled", "compiled"], recs["compiled", "python"], recs["pd", "compiled"]
     assert np.array_equal(a.data[: a.size], b.data[: b.size], equal_nan=True)
-    for f in set(FIELDS) - {"r_h", "theta_hat"}:  # the built-in's arithmetic (its r is ė + (Kp/Kd) e, a user's
-        assert np.array_equal(a[f], c[f], equal_nan=True), f  # step's ė; its signal row is 0, the example's G)
+    for f in [*(set(FIELDS) - {"r_h"}), "G_hat"]:  # the built-in's arithmetic (its r is ė + (Kp/Kd) e,
+        assert np.array_equal(a[f], c[f], equal_nan=True), f  # a user's step's ė)
 
 
 def test_a_compiled_step_sees_the_limits_on_the_events_tick_the_encoder_and_its_state(tmp_path: Path) -> None:
     sc = _probe_scenario(tmp_path)
     runs = {v: run_variant(sc, v) for v in sc.variants}
     dt = 1.0 / sc.simulation.control_rate
-    lim = runs["w0"].record["theta_hat"]
+    lim = runs["w0"].record["told"]
     k_on, k_off = round(0.1 / dt), round(0.2 / dt)
     assert lim[k_on - 1, 0] == 40.0 and lim[k_on, 0] == 5.0 and lim[k_off - 1, 0] == 5.0 and lim[k_off, 0] == 40.0
     assert np.all(lim[:, 1] == 10.0)
     rec = runs["w1"].record
-    assert np.array_equal(rec["theta_hat"], rec["y"])
-    counts = runs["w2"].record["theta_hat"]
+    assert np.array_equal(rec["told"], rec["y"])
+    counts = runs["w2"].record["told"]
     assert np.array_equal(counts * (2 * math.pi / 16384), runs["w2"].record["y"])
     law = runs["w0"].loop.law
-    assert law.phi[4] == runs["w0"].record.size  # the state: one increment per tick, from 0 at reset
+    assert law.phi[0] == runs["w0"].record.size  # the state: one increment per tick, from 0 at reset
 
 
 RAISES = '''import numpy as np

@@ -12,6 +12,7 @@ their targets and renamed into place together once the command is done.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import os
 import signal
@@ -64,8 +65,11 @@ def build_parser() -> argparse.ArgumentParser:
     import textwrap
 
     shipped = textwrap.fill(f"Shipped scenarios: {_shipped_names()}.", 80)
+    from .. import __version__
+
     p = Parser(prog="pantilt-mj", description=DESCRIPTION, epilog=f"{EPILOG}\n{shipped}",
                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--version", action="version", version=f"pantilt-mj {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=Parser, metavar="COMMAND")
     for name in COMMANDS:
         importlib.import_module(f"{__package__}.{name}").add_parser(sub)
@@ -78,7 +82,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
     try:
         args = build_parser().parse_args(argv)
-        return args.func(args)
+        with contextlib.ExitStack() as stack:  # the locks a command takes (common.lock), released when it ends
+            args.hold = stack.enter_context
+            return args.func(args)
     except UserError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_USAGE

@@ -1,23 +1,26 @@
 """The controller interface: which controller a variant runs, built from its typed config.
 
 A controller is an object with the hybrid law's array layout (``gains``,
-``scal``, ``int_e``, ``mem``, ``phi``, ``out``; ``reset()``; ``config.has_J``)
-and an integer ``kind``: the loop's one compiled tick dispatches on it
-(:func:`control_step`), so the compiled engine runs every built-in kind from
-the same cached callback, with no Python in the tick.
+``scal``, ``int_e``, ``mem``, ``phi``, ``out``; ``reset()``), an integer
+``kind``, and the signals it records: ``signals`` (a tuple of
+:class:`~pantilt_mj.control.signals.Signal`, name, unit, meaning) and ``sig``
+(shape (len(signals), n), filled every tick). The loop's one compiled tick
+dispatches on ``kind`` (:func:`control_step`), so the compiled engine runs
+every built-in kind from the same cached callback, with no Python in the tick;
+the record gets one column block per declared signal, under its name.
 
 Built-in kinds (:data:`KINDS`): ``hybrid`` (the paper's law,
 :mod:`pantilt_mj.control.hybrid`), ``repetitive`` (the same kernel, learning term
 only), and the textbook baselines of :mod:`pantilt_mj.control.baselines`. Each
-declares whether it reads the acceleration estimate q̂̈ and what its signal
-(the record's ``theta_hat`` column) is.
+declares whether it reads the acceleration estimate q̂̈ and the signals it records.
 
 A user's controller is ``controller.kind = "package.module:Name"``
 (:mod:`pantilt_mj.control.user`, docs/controllers.md): a class built from a
 :class:`ControllerContext`, loaded from the scenario's folder by path. A Python
 ``step`` is called once per tick from Python on the Python engine; a compiled
 ``compiled_step`` (:mod:`pantilt_mj.control.compiled`) is a branch of
-:func:`control_step`, on either engine.
+:func:`control_step`, on either engine. It records the signals its ``signals``
+attribute declares.
 """
 
 from __future__ import annotations
@@ -28,16 +31,19 @@ import numba
 import numpy as np
 
 from .baselines import (B_GAMMA1, B_JN, B_KA, B_KD, B_KI, B_KP, B_ROWS, B_TQ, B_UPS_F, B_UPS_J, KIND_ADAPTIVE,
-                        KIND_ADAPTIVE_FULL, full_phi0,
+                        KIND_ADAPTIVE_FULL, SIGNALS as BASELINE_SIGNALS, full_phi0,
                         KIND_AFB, KIND_CT, KIND_DOB, KIND_PD, KIND_PID, baseline_step, nominal_scalars)
 from ..plant.dynamics import PlantParams, inertia
 from ..errors import UserError
-from .compiled import KIND_COMPILED, NoJ, compiled_step
-from .hybrid import G_TAUMAX, law_step
-from .user import KIND_USER, ControllerContext, TickInputs, UserController, UserLaw, load_user_controller
+from .compiled import KIND_COMPILED, compiled_step
+from .hybrid import G_TAUMAX, SIGNALS as HYBRID_SIGNALS, TorqueLimited, law_step
+from .signals import Signal
+from .user import (KIND_USER, ControllerContext, TickInputs, UserController, UserLaw, find_user_module,
+                   load_user_controller, user_controller_unimported)
 
 __all__ = ["KINDS", "KindInfo", "control_step", "BaselineLaw", "ControllerContext", "UserController",
-           "TickInputs", "UserLaw", "load_user_controller", "KIND_HYBRID", "KIND_USER", "KIND_COMPILED",
+           "TickInputs", "UserLaw", "load_user_controller", "find_user_module", "user_controller_unimported",
+           "KIND_HYBRID", "KIND_USER", "KIND_COMPILED",
            "baseline_gains", "kind_keys"]
 
 KIND_HYBRID = 0
@@ -45,25 +51,31 @@ KIND_HYBRID = 0
 
 @dataclass(frozen=True)
 class KindInfo:
-    """A built-in kind: its dispatch id, whether it reads q̂̈, what its ``theta_hat`` column holds, its own keys."""
+    """A built-in kind: its dispatch id, whether it reads q̂̈, the signals it records, its own keys."""
 
     kind: int
     reads_acceleration: bool
-    signal: str
+    signals: tuple[Signal, ...]
     keys: tuple[str, ...]
+
+    @property
+    def signal(self) -> str:
+        """Deprecated (metrics' ``theta_hat_signal``, one release): the meaning of the kind's first signal."""
+        return self.signals[0].meaning if self.signals else "unused (NaN)"
 
 
 _PD_KEYS = ("Kp", "Kd", "model_scale", "gravity_compensation")
+_B = BASELINE_SIGNALS
 KINDS: dict[str, KindInfo] = {
-    "hybrid": KindInfo(KIND_HYBRID, True, "learning feedforward ϑ̂ (eq 22)", ()),
-    "repetitive": KindInfo(KIND_HYBRID, False, "learning feedforward ϑ̂ (eq 22 without ë)", ()),
-    "pd": KindInfo(KIND_PD, False, "gravity compensation Ĝ(q̂)", _PD_KEYS),
-    "pid": KindInfo(KIND_PID, False, "integral term Ki ∫e", ("Kp", "Kd", "Ki")),
-    "computed_torque": KindInfo(KIND_CT, False, "model torque τ − Kp e − Kd ė", ("Kp", "Kd", "model_scale")),
-    "adaptive": KindInfo(KIND_ADAPTIVE, False, "adaptive feedforward Y Φ̂",
+    "hybrid": KindInfo(KIND_HYBRID, True, HYBRID_SIGNALS, ()),
+    "repetitive": KindInfo(KIND_HYBRID, False, HYBRID_SIGNALS, ()),
+    "pd": KindInfo(KIND_PD, False, _B["pd"], _PD_KEYS),
+    "pid": KindInfo(KIND_PID, False, _B["pid"], ("Kp", "Kd", "Ki")),
+    "computed_torque": KindInfo(KIND_CT, False, _B["computed_torque"], ("Kp", "Kd", "model_scale")),
+    "adaptive": KindInfo(KIND_ADAPTIVE, False, _B["adaptive"],
                          ("Kd", "model_scale", "gravity_compensation", "adaptive_regressor")),
-    "dob": KindInfo(KIND_DOB, True, "disturbance estimate d̂", ("Kp", "Kd", "model_scale", "dob_time_constant")),
-    "afb_classic": KindInfo(KIND_AFB, True, "acceleration feedback K_a (q̈_d − q̂̈)", _PD_KEYS + ("Ka",)),
+    "dob": KindInfo(KIND_DOB, True, _B["dob"], ("Kp", "Kd", "model_scale", "dob_time_constant")),
+    "afb_classic": KindInfo(KIND_AFB, True, _B["afb_classic"], _PD_KEYS + ("Ka",)),
 }
 
 
@@ -90,19 +102,14 @@ def kind_keys(kind: str) -> set[str]:
 
 @numba.njit(cache=True)
 def control_step(kind: int, k: int, est: np.ndarray, des: np.ndarray, gains: np.ndarray, scal: np.ndarray,
-                 int_e: np.ndarray, mem: np.ndarray, phi: np.ndarray, out: np.ndarray) -> None:
+                 int_e: np.ndarray, mem: np.ndarray, phi: np.ndarray, out: np.ndarray, sig: np.ndarray) -> None:
     """One tick of the built-in controller ``kind`` (arrays as :func:`pantilt_mj.control.hybrid.law_step`)."""
     if kind == KIND_HYBRID:
-        law_step(k, est, des, gains, scal, int_e, mem, phi, out)
+        law_step(k, est, des, gains, scal, int_e, mem, phi, out, sig)
     elif kind == KIND_COMPILED:
-        compiled_step(k, est, des, gains, scal, int_e, mem, phi, out)
+        compiled_step(k, est, des, gains, scal, int_e, mem, phi, out, sig)
     else:
-        baseline_step(kind, k, est, des, gains, scal, int_e, mem, phi, out)
-
-
-@dataclass(frozen=True)
-class _WithJ:
-    has_J: bool = True
+        baseline_step(kind, k, est, des, gains, scal, int_e, mem, phi, out, sig)
 
 
 def baseline_gains(Gamma1: np.ndarray, Gamma2: np.ndarray, Lambda: np.ndarray, kappa: float,
@@ -117,7 +124,7 @@ def baseline_gains(Gamma1: np.ndarray, Gamma2: np.ndarray, Lambda: np.ndarray, k
 
 
 @dataclass
-class BaselineLaw:
+class BaselineLaw(TorqueLimited):
     """A built-in baseline with its state, for n joints at control period ``dt`` (s).
 
     ``gains``: per-joint gains by row (pantilt_mj.control.baselines B_*), each (n,) in SI units; ``nominal``: the model
@@ -172,8 +179,9 @@ class BaselineLaw:
         else:  # Property 4: Φ̂(0) = 0, as the hybrid law's phi0
             self._phi0 = np.zeros(2 * n) if adaptive else np.full(2 * n, np.nan)
         self.phi = self._phi0.copy()
-        self.out = np.zeros((5, n))
-        self.config = _WithJ() if adaptive else NoJ()
+        self.out = np.zeros((4, n))
+        self.signals = info.signals
+        self.sig = np.full((len(self.signals), n), np.nan)
 
     def reset(self) -> None:
         """Zero the integral and the observer/work memory; Φ̂ back to its initial value."""
@@ -182,7 +190,7 @@ class BaselineLaw:
         self.phi[:] = self._phi0
 
     def update(self, k: int, est: np.ndarray, des: np.ndarray) -> np.ndarray:
-        """One tick (Python entry, for tests and tools); returns the (5, n) outputs."""
+        """One tick (Python entry, for tests and tools); returns the (4, n) outputs (``sig``: the signals)."""
         control_step(self.kind, k, np.ascontiguousarray(est, dtype=float), np.ascontiguousarray(des, dtype=float),
-                     self.gains, self.scal, self.int_e, self.mem, self.phi, self.out)
+                     self.gains, self.scal, self.int_e, self.mem, self.phi, self.out, self.sig)
         return self.out

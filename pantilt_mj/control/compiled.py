@@ -8,8 +8,9 @@ function::
 over int64 ``k`` and C-ordered float64 arrays: ``est`` (3, n) q̂, q̂̇, q̂̈; ``des`` (3, n) q_d, q̇_d, q̈_d;
 ``tau_max`` (n,) the torque limits now (N·m, events included); ``enc`` (2, n) the encoder's reading in counts
 (row 0) and as an angle (row 1, rad); ``params`` (P,) its constants; ``state`` (S,) its state, updated in
-place; outputs ``sig`` (n,) (the record's ``theta_hat``) and ``tau`` (n,) N·m before saturation. The loop
-saturates τ, applies the delay, records and checks it like any kind.
+place; outputs ``sig`` (m, n), the values of the m signals the class declares (``signals``, as a Python
+controller's; m = 0 without), and ``tau`` (n,) N·m before saturation. The loop saturates τ, applies the
+delay, records and checks it like any kind.
 
 How it runs: :func:`entry_point` writes a small module from :data:`_TEMPLATE` beside the user's module (in its
 ``__pycache__/``, named by a digest of the module's unique name, the class and the template) whose
@@ -20,8 +21,8 @@ address sits in the law's scalars; :func:`compiled_step` (a branch of
 run it inside the one compiled tick and give the same record to the bit.
 
 Layout over the law's arrays (:class:`CompiledLaw`): ``scal`` = [entry address (int64 bits), P, S, params…];
-``mem`` (2, n) the encoder rows (written by the tick, :func:`encoder_inputs`); ``phi`` (2n + S,) NaN for the
-record's Ĵ, F̂s columns, then the state; ``gains`` the baselines' rows with ``G_TAUMAX``.
+``mem`` (2, n) the encoder rows (written by the tick, :func:`encoder_inputs`); ``phi`` the state (S, at least
+one entry); ``gains`` the baselines' rows with ``G_TAUMAX``; ``out`` (4, n) e, ė, τ saturated, τ; ``sig``.
 """
 
 from __future__ import annotations
@@ -31,7 +32,6 @@ import importlib.util
 import math
 import sys
 import tempfile
-from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
 
@@ -43,9 +43,10 @@ from numba.extending import intrinsic
 
 from ..errors import UserError
 from .baselines import B_ROWS
-from .hybrid import G_TAUMAX, _sat
+from .hybrid import G_TAUMAX, TorqueLimited, _sat
+from .signals import Signal
 
-__all__ = ["KIND_COMPILED", "CompiledLaw", "NoJ", "compiled_step", "encoder_inputs", "entry_point",
+__all__ = ["KIND_COMPILED", "CompiledLaw", "compiled_step", "encoder_inputs", "entry_point",
            "is_compiled"]
 
 KIND_COMPILED = -2  # a user's compiled step: the tick kernel calls its C entry (control.base.control_step)
@@ -64,34 +65,27 @@ _step = getattr(sys.modules[{module!r}], {cls!r}).compiled_step
 _P = types.CPointer(types.float64)
 
 
-@numba.cfunc(types.void(types.int64, types.int64, types.int64, types.int64, _P, _P, _P, _P, _P, _P, _P, _P),
-             cache=True)
-def entry(k, n, npar, nstate, est, des, lim, enc, par, st, sig, tau):
+@numba.cfunc(types.void(types.int64, types.int64, types.int64, types.int64, types.int64, _P, _P, _P, _P, _P, _P,
+                        _P, _P), cache=True)
+def entry(k, n, npar, nstate, nsig, est, des, lim, enc, par, st, sig, tau):
     _step(k, carray(est, (3, n)), carray(des, (3, n)), carray(lim, (n,)), carray(enc, (2, n)),
-          carray(par, (npar,)), carray(st, (nstate,)), carray(sig, (n,)), carray(tau, (n,)))
+          carray(par, (npar,)), carray(st, (nstate,)), carray(sig, (nsig, n)), carray(tau, (n,)))
 '''
 
 
-@dataclass(frozen=True)
-class NoJ:
-    """``config`` of a controller without a Ĵ to record (the loop records J_hat as NaN)."""
-
-    has_J: bool = False
-
-
 @intrinsic
-def _call(typingctx, addr, k, n, npar, nstate, est, des, lim, enc, par, st, sig, tau):  # noqa: ANN001, ANN202
-    """Call the C entry at ``addr`` with k, n, P, S and eight float64 pointers given as integer addresses."""
-    args = (addr, k, n, npar, nstate, est, des, lim, enc, par, st, sig, tau)
+def _call(typingctx, addr, k, n, npar, nstate, nsig, est, des, lim, enc, par, st, sig, tau):  # noqa: ANN001, ANN202
+    """Call the C entry at ``addr`` with k, n, P, S, m and eight float64 pointers given as integer addresses."""
+    args = (addr, k, n, npar, nstate, nsig, est, des, lim, enc, par, st, sig, tau)
     if not all(isinstance(a, types.Integer) for a in args):
         return None
 
     def codegen(context, builder, signature, llargs):  # noqa: ANN001, ANN202
         i64, dptr = ir.IntType(64), ir.DoubleType().as_pointer()
-        fnty = ir.FunctionType(ir.VoidType(), [i64] * 4 + [dptr] * 8)
+        fnty = ir.FunctionType(ir.VoidType(), [i64] * 5 + [dptr] * 8)
         fn = builder.inttoptr(llargs[0], fnty.as_pointer())
-        ints = [builder.sext(a, i64) if a.type.width < 64 else a for a in llargs[1:5]]
-        ptrs = [builder.inttoptr(a, dptr) for a in llargs[5:]]
+        ints = [builder.sext(a, i64) if a.type.width < 64 else a for a in llargs[1:6]]
+        ptrs = [builder.inttoptr(a, dptr) for a in llargs[6:]]
         builder.call(fn, ints + ptrs)
         return context.get_dummy_value()
 
@@ -108,18 +102,18 @@ def encoder_inputs(y: np.ndarray, cpr: float, mem: np.ndarray) -> None:
 
 @numba.njit(cache=True)
 def compiled_step(k: int, est: np.ndarray, des: np.ndarray, gains: np.ndarray, scal: np.ndarray,
-                  int_e: np.ndarray, mem: np.ndarray, phi: np.ndarray, out: np.ndarray) -> None:
+                  int_e: np.ndarray, mem: np.ndarray, phi: np.ndarray, out: np.ndarray, sig: np.ndarray) -> None:
     """One tick of a user's compiled step (arrays as :func:`pantilt_mj.control.hybrid.law_step`, layout above)."""
     n = est.shape[1]
     addr = scal[:1].view(np.int64)[0]
     npar, ns = int(scal[C_NPAR]), int(scal[C_NSTATE])
-    _call(addr, k, n, npar, ns, est.ctypes.data, des.ctypes.data, gains.ctypes.data + 8 * G_TAUMAX * n,
-          mem.ctypes.data, scal.ctypes.data + 8 * C_LEN, phi.ctypes.data + 16 * n, out.ctypes.data + 24 * n,
-          out.ctypes.data + 32 * n)
+    _call(addr, k, n, npar, ns, sig.shape[0], est.ctypes.data, des.ctypes.data,
+          gains.ctypes.data + 8 * G_TAUMAX * n, mem.ctypes.data, scal.ctypes.data + 8 * C_LEN, phi.ctypes.data,
+          sig.ctypes.data, out.ctypes.data + 24 * n)
     for j in range(n):
         out[0, j] = des[0, j] - est[0, j]
         out[1, j] = des[1, j] - est[1, j]
-        out[2, j] = _sat(out[4, j], gains[G_TAUMAX, j])
+        out[2, j] = _sat(out[3, j], gains[G_TAUMAX, j])
 
 
 def is_compiled(impl: object) -> bool:
@@ -177,7 +171,7 @@ def _vector(x: object, what: str, where: str) -> np.ndarray:
     return a
 
 
-class CompiledLaw:
+class CompiledLaw(TorqueLimited):
     """A user's compiled step in the law's layout (module docstring); runs on either engine.
 
     ``sources``: {resolved path: sha256} of the user code its module loaded.
@@ -186,8 +180,9 @@ class CompiledLaw:
     kind = KIND_COMPILED
 
     def __init__(self, impl: object, n: int, tau_max: np.ndarray, sources: dict[str, str], module: ModuleType,
-                 where: str) -> None:
-        self.impl, self.n, self.sources = impl, n, sources
+                 where: str, signals: tuple[Signal, ...] = ()) -> None:
+        self.impl, self.n, self.sources, self.signals = impl, n, sources, signals
+        self.sig = np.zeros((len(signals), n))
         self.reads_acceleration = bool(getattr(impl, "reads_acceleration", True))
         params = _vector(getattr(impl, "params", ()), "params", where)
         self._state0 = _vector(getattr(impl, "state", ()), "state", where)
@@ -201,12 +196,13 @@ class CompiledLaw:
         self.gains = g
         self.int_e = np.zeros(n)
         self.mem = np.zeros((2, n))
-        self.phi = np.concatenate([np.full(2 * n, np.nan), self._state0])
-        self.out = np.zeros((5, n))
-        self.config = NoJ()
+        self.phi = np.zeros(max(1, len(self._state0)))
+        self.out = np.zeros((4, n))
         self.traceback = ""
+        self.reset()
 
     def reset(self) -> None:
         """The state back to the controller's initial state."""
-        self.phi[2 * self.n:] = self._state0
+        self.phi[: len(self._state0)] = self._state0
         self.mem[:] = 0.0
+        self.sig[:] = 0.0

@@ -38,10 +38,12 @@ import numpy as np
 from ..errors import UserError
 from ..plant.dynamics import PlantParams
 from .baselines import B_ROWS
-from .hybrid import G_TAUMAX
+from .compiled import CompiledLaw, is_compiled
+from .hybrid import G_TAUMAX, TorqueLimited
+from .signals import Signal, signals_from
 
 __all__ = ["ControllerContext", "TickInputs", "UserController", "CompiledController", "UserLaw", "KIND_USER",
-           "load_module", "load_user_controller", "module_sources"]
+           "load_module", "load_user_controller", "module_sources", "find_user_module", "user_controller_unimported"]
 
 KIND_USER = -1  # a user's Python controller: the Python engine calls it between the tick's halves
 
@@ -91,6 +93,11 @@ class UserController(Protocol):
     at every run's start). ``step(k, est, des)`` or ``step(k, est, des, io)`` → τ, shape (n,), N·m, before
     saturation; est and des are (3, n) arrays (q, q̇, q̈ estimated; q_d, q̇_d, q̈_d), io a
     :class:`TickInputs`, all read-only views valid during the call only.
+
+    Optional ``signals``: what it records, a sequence of (name, unit, meaning) (names: identifiers, not a
+    record field such as ``q`` or ``tau``); its ``step`` then returns ``(τ, values)``, values of shape
+    (len(signals), n), row i the i-th signal. They appear in the record, metrics.json (``signals``),
+    compare.json and the recording under their names.
     """
 
     reads_acceleration: bool
@@ -108,20 +115,13 @@ class CompiledController(Protocol):
     its copy in place); ``compiled_step``: a ``numba.njit`` function
     ``(k, est, des, tau_max, enc, params, state, sig, tau) -> None`` over int64 k and C-ordered float64
     arrays est (3, n), des (3, n), tau_max (n,) the limits now (N·m), enc (2, n) the encoder's counts and
-    angle (rad), params, state, and the outputs sig (n,) (recorded as ``theta_hat``) and τ (n,) N·m before
-    saturation (:mod:`pantilt_mj.control.compiled`).
+    angle (rad), params, state, and the outputs sig (len(signals), n) (the declared ``signals``, as a Python
+    controller's) and τ (n,) N·m before saturation (:mod:`pantilt_mj.control.compiled`).
     """
 
     reads_acceleration: bool
     params: np.ndarray
     state: np.ndarray
-
-
-@dataclass(frozen=True)
-class _NoJ:
-    """``config`` of a controller without a Ĵ to record (the loop records J_hat as NaN)."""
-
-    has_J: bool = False
 
 
 def _read_only(a: np.ndarray) -> np.ndarray:
@@ -141,7 +141,7 @@ def _arity(fn: object) -> int:
     return sum(p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD) for p in params)
 
 
-class UserLaw:
+class UserLaw(TorqueLimited):
     """A user's Python controller in the law's layout: the loop calls :meth:`step` between the tick's halves.
 
     ``sources``: {resolved path: sha256} of the user code the controller's module loaded.
@@ -150,9 +150,12 @@ class UserLaw:
 
     kind = KIND_USER
 
-    def __init__(self, impl: UserController, n: int, tau_max: np.ndarray, sources: dict[str, str]) -> None:
+    def __init__(self, impl: UserController, n: int, tau_max: np.ndarray, sources: dict[str, str],
+                 signals: tuple[Signal, ...] = ()) -> None:
         self.impl, self.n, self.sources = impl, n, sources
         self.reads_acceleration = bool(getattr(impl, "reads_acceleration", True))
+        self.signals = signals
+        self.sig = np.full((len(signals), n), np.nan)
         g = np.zeros((B_ROWS, n))
         g[G_TAUMAX] = tau_max
         self.gains = g
@@ -160,8 +163,7 @@ class UserLaw:
         self.int_e = np.zeros(n)
         self.mem = np.zeros((1, n))
         self.phi = np.full(2 * n, np.nan)
-        self.out = np.zeros((5, n))
-        self.config = _NoJ()
+        self.out = np.zeros((4, n))
         self._counts, self._angle = np.zeros(n), np.zeros(n)
         self.io = TickInputs(_read_only(g[G_TAUMAX]), _read_only(self._counts), _read_only(self._angle))
         self._with_io = _arity(impl.step) >= 4
@@ -178,23 +180,36 @@ class UserLaw:
         self._angle[:] = angle
         self._counts[:] = np.round(angle * (cpr / (2.0 * np.pi)))
         try:
-            tau = self.impl.step(k, est, des, self.io) if self._with_io else self.impl.step(k, est, des)
-            tau = np.asarray(tau, dtype=float)
+            got = self.impl.step(k, est, des, self.io) if self._with_io else self.impl.step(k, est, des)
+            if self.signals:
+                if not (isinstance(got, tuple) and len(got) == 2):
+                    return self._fault(k, "step must return (tau, signal values), it declares signals")
+                got, values = got
+                values = np.asarray(values, dtype=float)
+                if values.shape != self.sig.shape:
+                    return self._fault(k, f"step returned signal values of shape {values.shape}, "
+                                          f"expected {self.sig.shape}")
+                self.sig[:] = values
+            tau = np.asarray(got, dtype=float)
         except Exception as exc:  # noqa: BLE001 - a user's bug ends the run, not the process
             self.traceback = traceback.format_exc()
             return f"controller fault at tick {k}: {type(exc).__name__}: {exc}".splitlines()[0], True
         if tau.shape != (self.n,):
-            self.traceback = f"controller fault at tick {k}: step returned shape {tau.shape}, expected ({self.n},)\n"
-            return self.traceback.strip(), True
+            return self._fault(k, f"step returned shape {tau.shape}, expected ({self.n},)")
         if not np.all(np.isfinite(tau)):
             return f"controller fault at tick {k}: step returned a non-finite torque {tau.tolist()}", False
         lim = self.gains[G_TAUMAX]
         self.out[0] = des[0] - est[0]
         self.out[1] = des[1] - est[1]
         self.out[2] = np.clip(tau, -lim, lim)
-        self.out[3] = np.nan
-        self.out[4] = tau
+        self.out[3] = tau
         return "", False
+
+    def _fault(self, k: int, what: str) -> tuple[str, bool]:
+        """A step that broke its contract (a shape, a missing value): the run fails, the reason is its error."""
+        reason = f"controller fault at tick {k}: {what}"
+        self.traceback = reason + "\n"
+        return reason, True
 
 
 # -- loading by path ------------------------------------------------------------------------------------------
@@ -288,8 +303,6 @@ def load_user_controller(spec: str, ctx: ControllerContext, search: Path | None,
                          key: str = "controller.kind") -> "UserLaw | Any":
     """``"package.module:Name"`` → the built controller (a :class:`UserLaw`, or a compiled one); ``search``:
     the scenario's folder, looked in first; ``key``: the scenario key that set the kind (named in errors)."""
-    from .compiled import CompiledLaw, is_compiled
-
     mod_name, _, cls_name = spec.partition(":")
     if not mod_name or not cls_name.isidentifier():
         raise UserError(f"{key}: a user controller is 'package.module:Name', got {spec!r}")
@@ -311,9 +324,62 @@ def load_user_controller(spec: str, ctx: ControllerContext, search: Path | None,
     except Exception as exc:  # noqa: BLE001 - the user's constructor: its reason, one line
         msg = f"{type(exc).__name__}: {exc}".splitlines()[0]
         raise UserError(f"{key}: {spec} could not be built: {msg}") from None
+    signals = signals_from(getattr(impl, "signals", ()), ("t",), f"{key}: {spec}.signals")
     if is_compiled(impl):
-        return CompiledLaw(impl, ctx.n, ctx.tau_max, sources, module, f"{key}: {spec}")
+        return CompiledLaw(impl, ctx.n, ctx.tau_max, sources, module, f"{key}: {spec}", signals)
     if not isinstance(impl, UserController):
         raise UserError(f"{key}: {spec} must have reads_acceleration, reset() and step(k, est, des), "
                         "or reads_acceleration, params, state and compiled_step")
-    return UserLaw(impl, ctx.n, ctx.tau_max, sources)
+    return UserLaw(impl, ctx.n, ctx.tau_max, sources, signals)
+
+
+class _NotImported:
+    """A stand-in for a user's controller that was found but not imported (``validate`` without ``--import``):
+    zero torque, so everything else of the loop can be built and checked."""
+
+    reads_acceleration = False
+
+    def __init__(self, n: int) -> None:
+        self.n = n
+
+    def reset(self) -> None:
+        pass
+
+    def step(self, k: int, est: np.ndarray, des: np.ndarray) -> np.ndarray:
+        return np.zeros(self.n)
+
+
+def find_user_module(spec: str, search: Path | None, key: str = "controller.kind") -> Path:
+    """The file that ``"package.module:Name"`` would load, found without importing (running) anything.
+
+    Looks in ``search`` (the scenario's folder) first, as :func:`load_module` does, then on ``sys.path``,
+    the way the import system's path finder does; a package's ``__init__.py`` is located, not run. One-line
+    UserError when not found."""
+    from importlib.machinery import PathFinder
+
+    mod_name, _, cls_name = spec.partition(":")
+    if not mod_name or not cls_name.isidentifier() or not all(p.isidentifier() for p in mod_name.split(".")):
+        raise UserError(f"{key}: a user controller is 'package.module:Name', got {spec!r}")
+    if search is not None and (found_here := _module_file(mod_name, search)) is not None:
+        return found_here[0]
+    locations: list[str] | None = [p for p in sys.path if p]
+    found = None
+    for part in mod_name.split("."):
+        found = PathFinder.find_spec(part, locations) if locations is not None else None
+        if found is None:
+            break
+        locations = list(found.submodule_search_locations or []) or None
+    if found is None:
+        if mod_name in sys.builtin_module_names:
+            raise UserError(f"{key}: {mod_name!r} is a built-in module, not a controller's file")
+        where = f" (looked in {search} and the installed packages)" if search else ""
+        raise UserError(f"{key}: no module {mod_name!r}{where}; nothing was imported")
+    origin = found.origin or next(iter(found.submodule_search_locations or []), "")
+    return Path(origin)
+
+
+def user_controller_unimported(spec: str, ctx: ControllerContext, search: Path | None,
+                               key: str = "controller.kind") -> UserLaw:
+    """``spec`` located (:func:`find_user_module`) but not imported: a zero-torque stand-in in its place."""
+    find_user_module(spec, search, key)
+    return UserLaw(_NotImported(ctx.n), ctx.n, ctx.tau_max, {})

@@ -4,7 +4,7 @@ default blueprint (3D views and events on the left, the panels in tabs).
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Callable
 
@@ -12,6 +12,8 @@ import mujoco
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
+
+from ...control.signals import Signal
 
 
 TIMELINE = "sim_time"
@@ -43,8 +45,9 @@ class Panel:
     full_rate: bool = False
 
 
-def _f(name: str, scale: float = 1.0) -> Callable[..., np.ndarray]:
-    return lambda fields, _true: fields[name] * scale
+def _f(name: str, scale: float = 1.0) -> Callable[..., np.ndarray | None]:
+    """A line of record field or signal ``name`` (None for a root whose record lacks it)."""
+    return lambda fields, _true: fields[name] * scale if name in fields else None
 
 
 def _true(name: str) -> Callable[..., np.ndarray | None]:
@@ -72,24 +75,6 @@ PANELS: tuple[Panel, ...] = (
     ),
     Panel("tau_Nm", "Figs 6-7: torque τ [N·m]", TAB_PAPER, (Line("", "τ", _f("tau")),), full_rate=True),
     Panel(
-        "theta_hat_Nm",
-        "Figs 8-9: learning feedforward ϑ̂ [N·m]",
-        TAB_PAPER,
-        (Line("", "ϑ̂", _f("theta_hat")),),
-    ),
-    Panel(
-        "Fs_Nm",
-        "Figs 10-11: static friction F̂s [N·m]",
-        TAB_ESTIMATES,
-        (Line("estimate", "F̂s", _f("Fs_hat")), Line("true", "Fs true", _true("Fs"), reference=True)),
-    ),
-    Panel(
-        "J_kgm2",
-        "Figs 12-13: motor inertia Ĵ [kg·m²]",
-        TAB_ESTIMATES,
-        (Line("estimate", "Ĵ", _f("J_hat")), Line("true", "J true", _true("J"), reference=True)),
-    ),
-    Panel(
         "velocity_deg_s",
         "velocity: observer vs truth [deg/s]",
         TAB_OBSERVER,
@@ -110,7 +95,32 @@ PANELS: tuple[Panel, ...] = (
     Panel("r_h_deg_s", "filtered error r_h, eq (14) [deg/s]", TAB_INTERNALS, (Line("", "r_h", _f("r_h", DEG)),)),
     Panel("tau_dist_Nm", "disturbance torque [N·m]", TAB_INTERNALS, (Line("", "τ_dist", _f("tau_dist")),)),
 )
-TABS = (TAB_PAPER, TAB_ESTIMATES, TAB_OBSERVER, TAB_INTERNALS)
+TAB_CONTROLLER = "Controller signals"
+TABS = (TAB_PAPER, TAB_ESTIMATES, TAB_OBSERVER, TAB_INTERNALS, TAB_CONTROLLER)
+
+# The paper's figures of a controller's signals, by signal name (the hybrid law's; Slotine-Li's Ĵ and F̂s
+# share the estimate panels); every other signal gets a panel of its own under its name (signal_panel).
+_FIGURE_PANELS: dict[str, Panel] = {
+    "theta_hat": Panel("theta_hat_Nm", "Figs 8-9: learning feedforward ϑ̂ [N·m]", TAB_PAPER,
+                       (Line("", "ϑ̂", _f("theta_hat")),)),
+    "Fs_hat": Panel("Fs_Nm", "Figs 10-11: static friction F̂s [N·m]", TAB_ESTIMATES,
+                    (Line("estimate", "F̂s", _f("Fs_hat")), Line("true", "Fs true", _true("Fs"), reference=True))),
+    "J_hat": Panel("J_kgm2", "Figs 12-13: motor inertia Ĵ [kg·m²]", TAB_ESTIMATES,
+                   (Line("estimate", "Ĵ", _f("J_hat")), Line("true", "J true", _true("J"), reference=True))),
+}
+
+
+def signal_panel(sig: Signal) -> Panel:
+    """The panel of one controller signal: a paper figure's (``theta_hat``, ``Fs_hat``, ``J_hat``), else
+    ``/<root>/series/<name>/<joint>`` in the controller tab, titled with its meaning and unit."""
+    key = sig.name if all(p.key != sig.name for p in PANELS) else f"signal_{sig.name}"
+    return _FIGURE_PANELS.get(sig.name) or Panel(key, f"{sig.name}: {sig.meaning} [{sig.unit}]",
+                                                 TAB_CONTROLLER, (Line("", sig.name, _f(sig.name)),))
+
+
+def panels(signals: Iterable[Signal] = ()) -> tuple[Panel, ...]:
+    """Every panel of a recording whose controllers record ``signals``: :data:`PANELS`, then one per signal."""
+    return PANELS + tuple(signal_panel(s) for s in signals)
 # Line colours: one hue per root (compare: root 0 blue, root 1 orange, ...); the second
 # line of a panel (truth / reference) in a lighter shade of it.
 _ROOT_COLORS = np.array(
@@ -152,7 +162,7 @@ def _time_axis(duration: float | None) -> rrb.TimeAxis:
 
 
 def make_blueprint(roots: Sequence[str], joints: Sequence[str], model: mujoco.MjModel | None = None,
-                   duration: float | None = None) -> rrb.Blueprint:
+                   duration: float | None = None, signals: Iterable[Signal] = ()) -> rrb.Blueprint:
     """The default layout: 3D views and events on the left, the figure panels in tabs.
 
     Every figure view overlays all roots (compare: AFB and no-AFB on the same error and
@@ -160,13 +170,15 @@ def make_blueprint(roots: Sequence[str], joints: Sequence[str], model: mujoco.Mj
     plots show the whole run, [0, ``duration``] s. With several roots the legend (one
     colour per root) is drawn only on the desired-trajectory plots, the same for every
     root, so that no legend hides a trace that differs; a second line of a panel (truth,
-    true value) is a lighter shade of its root's colour, as the view's title says.
+    true value) is a lighter shade of its root's colour, as the view's title says. ``signals``: the
+    controllers' signals (:func:`panels`); a tab without a panel is left out.
     """
     multi = len(roots) > 1
     tabs = []
+    every = panels(signals)
     for tab in TABS:
         views = []
-        for panel in (p for p in PANELS if p.tab == tab):
+        for panel in (p for p in every if p.tab == tab):
             title = panel.title
             if multi and len(panel.lines) > 1:
                 title += f" · lighter: {panel.lines[1].leaf}"
@@ -181,7 +193,8 @@ def make_blueprint(roots: Sequence[str], joints: Sequence[str], model: mujoco.Mj
                         plot_legend=legend,
                     )
                 )
-        tabs.append(rrb.Grid(*views, grid_columns=len(joints), name=tab))
+        if views:
+            tabs.append(rrb.Grid(*views, grid_columns=len(joints), name=tab))
     left = [
         rrb.Spatial3DView(
             name=f"3D · {r} (ghost: desired)", origin=f"/{r}/world", contents="$origin/**", eye_controls=_eye(model)
