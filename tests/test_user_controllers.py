@@ -299,7 +299,8 @@ def test_sweeps_record_user_code_count_failures_and_refuse_a_changed_module(
     ctrl = str((tmp_path / "ctrl.py").resolve())
     assert list(manifest["user_modules"]) == [ctrl] and len(manifest["package_sha256"]) == 64
     rep = compute_report(out)
-    assert rep["failures"]["bad"] == {"runs": 1, "diverged_rate": 0.0, "failed_rate": 1.0}
+    fails = rep["failures"]["bad"]
+    assert fails["runs"] == 1 and fails["failed"] == 1 and fails["diverged"] == 0
     (tmp_path / "ctrl.py").write_text(RAISES.replace('"no"', '"changed"'))
     assert main(["sweep", str(tmp_path / "sw.toml"), "--out", str(out), "--resume"]) == 2
     err = capsys.readouterr().err.strip()

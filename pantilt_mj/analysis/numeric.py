@@ -37,11 +37,11 @@ def _tau(law, k: int, est: np.ndarray, des: np.ndarray) -> np.ndarray:  # noqa: 
         reason, _failed = twin.step(k, est, des, est[0].copy(), 16384.0)
         if reason:
             raise ValueError(f"the controller's step failed at the operating point: {reason}")
-        return twin.out[4].copy()
+        return twin.out[3].copy()
     out = np.zeros_like(law.out)
     control_step(int(law.kind), k, est, des, law.gains.copy(), law.scal.copy(), law.int_e.copy(), law.mem.copy(),
-                 law.phi.copy(), out)
-    return out[4].copy()
+                 law.phi.copy(), out, law.sig.copy())
+    return out[3].copy()
 
 
 def operating_point(q_bar: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
