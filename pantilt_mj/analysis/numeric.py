@@ -11,9 +11,9 @@ with the steps :data:`STEPS` (h_q = 1e-6 rad, h_v = 1e-5 rad/s, h_a = 1e-4 rad/s
 estimates is differentiated to rounding, ~1e-9 relative; one curved as Ĝ(q̂) with an error of order h²).
 Every evaluation starts from a copy of the controller's state at the operating point, so the step's own
 state (integrals, memories, adaptation) is held there: the linear model is the controller's instantaneous
-feedback τ = k_q e + k_v ė + k_a ë on each axis, which :func:`axis_loop` puts in the hybrid law's linear
-frame (Λ = k_v, Γ1 = k_q / k_v, K2 = k_a, no integral, no learning memory). A controller whose state
-feeds back (an integral, a learning memory) is only partly described by it; the report says so.
+feedback τ = k_q e + k_v ė + k_a ë on each axis, which :func:`pantilt_mj.analysis.linear.axis_loops` closes
+as a baseline's (feedback (k_q, k_v, 0, k_a)). A controller whose state feeds back (an integral, a learning
+memory) is only partly described by it.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ import copy
 
 import numpy as np
 
-__all__ = ["STEPS", "step_gains", "operating_point", "axis_loop"]
+__all__ = ["STEPS", "step_gains", "operating_point"]
 
 #: central-difference steps for q̂ (rad), q̂̇ (rad/s), q̂̈ (rad/s²)
 STEPS = (1e-6, 1e-5, 1e-4)
@@ -63,18 +63,3 @@ def step_gains(law, est: np.ndarray, des: np.ndarray, k: int = 0) -> np.ndarray:
             down[row, j] -= h
             gains[j, row] = 0.0 - (_tau(law, k, up, des)[j] - _tau(law, k, down, des)[j]) / (2.0 * h)
     return gains
-
-
-def axis_loop(ax, gains: np.ndarray):  # noqa: ANN001, ANN201 - linear.AxisLoop in, AxisLoop out
-    """``ax`` (the axis's plant, observer and delays) with the controller's numeric gains (k_q, k_v, k_a) in the
-    hybrid law's linear frame: τ = Λ r + K2 ë, r = ė + Γ1 e (Γ2 = 0, no robust gain, no memory, no Ĵ)."""
-    from dataclasses import replace
-
-    from ..errors import UserError
-
-    kq, kv, ka = (float(g) for g in gains)
-    if not kv > 0:
-        raise UserError(f"--variant: the controller's velocity gain on {ax.name} is {kv:g} at the operating point; "
-                        "the numerical linearisation needs a positive one")
-    return replace(ax, Gamma1=kq / kv, Gamma2=0.0, Lambda=kv, K1=0.0, K2=ka, robust_gain=0.0, acc_feedback=False,
-                   memory_taps=(1.0,), memory_leak=0.0)

@@ -36,8 +36,10 @@ COMMANDS = (
     "gains",
     "validate",
     "sweep",  # sweep, sweep-report
+    "leaderboard",
     "linear",
     "estimators",
+    "tune",
 )
 
 DESCRIPTION = """\

@@ -26,6 +26,7 @@ attribute declares.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numba
 import numpy as np
@@ -39,24 +40,58 @@ from .compiled import KIND_COMPILED, compiled_step
 from .hybrid import G_TAUMAX, SIGNALS as HYBRID_SIGNALS, TorqueLimited, law_step
 from .signals import Signal
 from .user import (KIND_USER, ControllerContext, TickInputs, UserController, UserLaw, find_user_module,
-                   load_user_controller, user_controller_unimported)
+                   load_user_controller, user_class, user_controller_unimported)
 
-__all__ = ["KINDS", "KindInfo", "control_step", "BaselineLaw", "ControllerContext", "UserController",
-           "TickInputs", "UserLaw", "load_user_controller", "find_user_module", "user_controller_unimported",
-           "KIND_HYBRID", "KIND_USER", "KIND_COMPILED",
-           "baseline_gains", "kind_keys"]
+__all__ = ["KINDS", "KindInfo", "Tunable", "tunables", "control_step", "BaselineLaw", "ControllerContext",
+           "UserController", "TickInputs", "UserLaw", "load_user_controller", "find_user_module",
+           "user_controller_unimported", "KIND_HYBRID", "KIND_USER", "KIND_COMPILED", "baseline_gains", "kind_keys"]
 
 KIND_HYBRID = 0
 
 
 @dataclass(frozen=True)
+class Tunable:
+    """A ``[controller]`` key the tuner may set (``pantilt-mj tune``), drawn log-uniform in [low, high].
+
+    ``low``/``high``: one entry per joint for a per-joint key (pan, tilt), one for a scalar key, four for
+    ``Upsilon`` (J entries then Fs entries), in the key's own unit (scenarios/README.md). A user's controller
+    declares its own as a class attribute ``tunable`` of these, with keys of its ``[controller.params]``.
+    """
+
+    key: str
+    low: tuple[float, ...]
+    high: tuple[float, ...]
+
+    def names(self) -> list[str]:
+        """The study's parameter names: ``Kp.pan``, ``Kp.tilt``; ``Upsilon.0`` … ; a scalar key's own name."""
+        if len(self.low) == 1:
+            return [self.key]
+        labels = ("pan", "tilt") if len(self.low) == 2 else tuple(str(i) for i in range(len(self.low)))
+        return [f"{self.key}.{x}" for x in labels]
+
+
+def _decade(key: str, *default: float) -> Tunable:
+    """A key tuned over a decade either side of its default (eq 43-44, or the gain rule's value)."""
+    return Tunable(key, tuple(d / 10.0 for d in default), tuple(d * 10.0 for d in default))
+
+
+# the tunable keys' defaults: eq (43)-(44) and the rule (Kd = Λ + κδ0² + K1 = 71, 23; Kp = Kd Γ1; Ki = Kd Γ2),
+# classic AFB's K_a = J_n of the default model (kg·m²), the DOB's t_Q = 2 ε2 (s)
+_KP, _KD, _KI = _decade("Kp", 1420.0, 322.0), _decade("Kd", 71.0, 23.0), _decade("Ki", 1420.0, 460.0)
+_LAW = (_decade("Lambda", 40.0, 12.0), _decade("K1", 30.0, 10.0), _decade("Gamma1", 20.0, 14.0),
+        _decade("Gamma2", 20.0, 20.0))
+
+
+@dataclass(frozen=True)
 class KindInfo:
-    """A built-in kind: its dispatch id, whether it reads q̂̈, the signals it records, its own keys."""
+    """A built-in kind: its dispatch id, whether it reads q̂̈, the signals it records, its own keys, and the keys
+    ``pantilt-mj tune`` may set with their ranges (docs/controllers.md, "Tunable keys")."""
 
     kind: int
     reads_acceleration: bool
     signals: tuple[Signal, ...]
     keys: tuple[str, ...]
+    tunable: tuple[Tunable, ...] = ()
 
     @property
     def signal(self) -> str:
@@ -67,15 +102,18 @@ class KindInfo:
 _PD_KEYS = ("Kp", "Kd", "model_scale", "gravity_compensation")
 _B = BASELINE_SIGNALS
 KINDS: dict[str, KindInfo] = {
-    "hybrid": KindInfo(KIND_HYBRID, True, HYBRID_SIGNALS, ()),
-    "repetitive": KindInfo(KIND_HYBRID, False, HYBRID_SIGNALS, ()),
-    "pd": KindInfo(KIND_PD, False, _B["pd"], _PD_KEYS),
-    "pid": KindInfo(KIND_PID, False, _B["pid"], ("Kp", "Kd", "Ki")),
-    "computed_torque": KindInfo(KIND_CT, False, _B["computed_torque"], ("Kp", "Kd", "model_scale")),
+    "hybrid": KindInfo(KIND_HYBRID, True, HYBRID_SIGNALS, (), _LAW),
+    "repetitive": KindInfo(KIND_HYBRID, False, HYBRID_SIGNALS, (), _LAW),
+    "pd": KindInfo(KIND_PD, False, _B["pd"], _PD_KEYS, (_KP, _KD)),
+    "pid": KindInfo(KIND_PID, False, _B["pid"], ("Kp", "Kd", "Ki"), (_KP, _KD, _KI)),
+    "computed_torque": KindInfo(KIND_CT, False, _B["computed_torque"], ("Kp", "Kd", "model_scale"), (_KP, _KD)),
     "adaptive": KindInfo(KIND_ADAPTIVE, False, _B["adaptive"],
-                         ("Kd", "model_scale", "gravity_compensation", "adaptive_regressor")),
-    "dob": KindInfo(KIND_DOB, True, _B["dob"], ("Kp", "Kd", "model_scale", "dob_time_constant")),
-    "afb_classic": KindInfo(KIND_AFB, True, _B["afb_classic"], _PD_KEYS + ("Ka",)),
+                         ("Kd", "model_scale", "gravity_compensation", "adaptive_regressor"),
+                         (_KD, _decade("Gamma1", 20.0, 14.0), _decade("Upsilon", 20.0, 20.0, 20.0, 20.0))),
+    "dob": KindInfo(KIND_DOB, True, _B["dob"], ("Kp", "Kd", "model_scale", "dob_time_constant"),
+                    (_KP, _KD, _decade("dob_time_constant", 0.03))),
+    "afb_classic": KindInfo(KIND_AFB, True, _B["afb_classic"], _PD_KEYS + ("Ka", "afb_compensated"),
+                            (_KP, _KD, _decade("Ka", 4.9, 1.57))),
 }
 
 
@@ -85,7 +123,7 @@ _HYBRID_KEYS = ("Gamma1", "Gamma2", "Lambda", "K1", "K2", "Upsilon", "kappa", "d
                 "memory_leak", "phi_min", "phi_max", "alpha", "alpha_margin", "period")
 _REPETITIVE_KEYS = ("Gamma1", "Gamma2", "Lambda", "K1", "kappa", "delta0", "delta1", "anti_windup", "q_filter_hz",
                     "memory_leak", "alpha", "alpha_margin", "period")
-_RULE_KEYS = ("Gamma1", "Gamma2", "Lambda", "kappa", "delta0")
+_RULE_KEYS = ("Gamma1", "Gamma2", "Lambda", "K1", "kappa", "delta0")
 
 
 def kind_keys(kind: str) -> set[str]:
@@ -112,14 +150,15 @@ def control_step(kind: int, k: int, est: np.ndarray, des: np.ndarray, gains: np.
         baseline_step(kind, k, est, des, gains, scal, int_e, mem, phi, out, sig)
 
 
-def baseline_gains(Gamma1: np.ndarray, Gamma2: np.ndarray, Lambda: np.ndarray, kappa: float,
+def baseline_gains(Gamma1: np.ndarray, Gamma2: np.ndarray, Lambda: np.ndarray, K1: np.ndarray, kappa: float,
                    delta0: float) -> dict[str, np.ndarray]:
     """The baselines' default gains: the hybrid law's linear feedback at ‖Z‖ = 0 (docs/controllers.md).
 
-    The hybrid law applies (Λ + κδ0²) r_h with r_h = ė + Γ1 e + Γ2 ∫e (eq 14, 21), so Kd = Λ + κδ0²
+    Within one tick the hybrid law applies (Λ + κδ0²) r_h (eq 21) plus the learning term's K1 r_h (eq 22:
+    ϑ̂ = sat(ϑ̂(t − T)) + K1 r_h + K2 ë), with r_h = ė + Γ1 e + Γ2 ∫e (eq 14), so Kd = Λ + κδ0² + K1
     [N·m·s/rad], Kp = Kd Γ1 [N·m/rad], Ki = Kd Γ2 [N·m/(rad·s)].
     """
-    kd = np.asarray(Lambda, dtype=float) + kappa * delta0**2
+    kd = np.asarray(Lambda, dtype=float) + kappa * delta0**2 + np.asarray(K1, dtype=float)
     return {"Kd": kd, "Kp": kd * np.asarray(Gamma1, dtype=float), "Ki": kd * np.asarray(Gamma2, dtype=float)}
 
 
@@ -145,6 +184,7 @@ class BaselineLaw(TorqueLimited):
     dob_time_constant: float
     gravity_compensation: bool = True
     adaptive_regressor: str = "property4"
+    afb_compensated: bool = True
     kind: int = field(init=False)
     reads_acceleration: bool = field(init=False)
 
@@ -169,7 +209,7 @@ class BaselineLaw(TorqueLimited):
             raise UserError(f"controller.dob_time_constant: must be positive, got {self.dob_time_constant!r}")
         g[B_TQ] = self.dob_time_constant
         self.gains = g
-        self.scal = nominal_scalars(self.nominal, self.dt, self.gravity_compensation)
+        self.scal = nominal_scalars(self.nominal, self.dt, self.gravity_compensation, self.afb_compensated)
         self.int_e = np.zeros(n)
         self.mem = np.zeros((2, n))
         adaptive = self.kind == KIND_ADAPTIVE
@@ -194,3 +234,14 @@ class BaselineLaw(TorqueLimited):
         control_step(self.kind, k, np.ascontiguousarray(est, dtype=float), np.ascontiguousarray(des, dtype=float),
                      self.gains, self.scal, self.int_e, self.mem, self.phi, self.out, self.sig)
         return self.out
+
+
+def tunables(kind: str, search: Path | None = None) -> tuple[Tunable, ...]:
+    """The keys ``pantilt-mj tune`` may set for ``kind``: a built-in kind's declaration, or a user's class
+    attribute ``tunable`` (its keys then name ``[controller.params]`` entries, returned as ``params.KEY``)."""
+    if kind in KINDS:
+        return KINDS[kind].tunable
+    declared = getattr(user_class(kind, search)[0], "tunable", ())
+    if not all(isinstance(t, Tunable) for t in declared):
+        raise UserError(f"controller.kind: {kind}.tunable must be a tuple of pantilt_mj.control.Tunable")
+    return tuple(Tunable(f"params.{t.key}", t.low, t.high) for t in declared)

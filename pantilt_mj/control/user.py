@@ -43,7 +43,8 @@ from .hybrid import G_TAUMAX, TorqueLimited
 from .signals import Signal, signals_from
 
 __all__ = ["ControllerContext", "TickInputs", "UserController", "CompiledController", "UserLaw", "KIND_USER",
-           "load_module", "load_user_controller", "module_sources", "find_user_module", "user_controller_unimported"]
+           "load_module", "load_user_controller", "module_sources", "find_user_module", "user_controller_unimported",
+           "user_class"]
 
 KIND_USER = -1  # a user's Python controller: the Python engine calls it between the tick's halves
 
@@ -299,10 +300,9 @@ def module_sources(spec: str, folder: Path | None) -> dict[str, str]:
     return sources
 
 
-def load_user_controller(spec: str, ctx: ControllerContext, search: Path | None,
-                         key: str = "controller.kind") -> "UserLaw | Any":
-    """``"package.module:Name"`` → the built controller (a :class:`UserLaw`, or a compiled one); ``search``:
-    the scenario's folder, looked in first; ``key``: the scenario key that set the kind (named in errors)."""
+def user_class(spec: str, search: Path | None, key: str = "controller.kind") -> tuple[type, ModuleType, dict[str, str]]:
+    """The class ``"package.module:Name"`` names, its module and the module's user sources (:func:`load_module`);
+    ``search``: the scenario's folder, looked in first; ``key``: the scenario key that set the kind."""
     mod_name, _, cls_name = spec.partition(":")
     if not mod_name or not cls_name.isidentifier():
         raise UserError(f"{key}: a user controller is 'package.module:Name', got {spec!r}")
@@ -317,6 +317,14 @@ def load_user_controller(spec: str, ctx: ControllerContext, search: Path | None,
     cls = getattr(module, cls_name, None)
     if cls is None:
         raise UserError(f"{key}: module {mod_name!r} has no {cls_name!r}")
+    return cls, module, sources
+
+
+def load_user_controller(spec: str, ctx: ControllerContext, search: Path | None,
+                         key: str = "controller.kind") -> "UserLaw | Any":
+    """``"package.module:Name"`` → the built controller (a :class:`UserLaw`, or a compiled one); ``search``:
+    the scenario's folder, looked in first; ``key``: the scenario key that set the kind (named in errors)."""
+    cls, module, sources = user_class(spec, search, key)
     try:
         impl = cls(ctx)
     except UserError:

@@ -13,7 +13,7 @@ it extends (itself possibly extending another) is read first and this file's tab
 * ``variants_only = ["afb", "mine"]`` keeps only those variants, in that order; the inherited ``[expect]``
   then drops its statuses and checks of the variants left out, and an inherited ``compare.baseline`` or
   ``[attribution]`` that names one is an error;
-* a relative ``plant.model`` is resolved beside the file that set it.
+* a relative ``plant.model`` or ``nominal.model`` is resolved beside the file that set it.
 
 Every key's origin (the file that set it) is kept (:attr:`Table.origins`), so an error names the file that
 set the bad key, and a user's controller module is looked for beside the file that named it.
@@ -171,9 +171,11 @@ def read_table(path: str | Path, _chain: tuple[Path, ...] = ()) -> Table:
     base = read_table(parent, chain)
     inherited = copy.deepcopy(base.raw)
     inherited.pop("name", None)
-    model = inherited.get("plant", {}).get("model") if isinstance(inherited.get("plant"), dict) else None
-    if isinstance(model, str) and not Path(model).is_absolute():
-        inherited["plant"]["model"] = str((base.origins.get("plant.model", parent).parent / model).resolve())
+    for section in ("plant", "nominal"):  # MJCF paths, relative to the file that set them
+        model = inherited.get(section, {}).get("model") if isinstance(inherited.get(section), dict) else None
+        if isinstance(model, str) and not Path(model).is_absolute():
+            where = base.origins.get(f"{section}.model", parent).parent
+            inherited[section]["model"] = str((where / model).resolve())
     origins = {k: f for k, f in base.origins.items() if k != "name" and not k.startswith("name.")}
     if "expect" in raw:
         inherited.pop("expect", None)
