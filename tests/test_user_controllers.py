@@ -176,9 +176,9 @@ def test_import_errors_and_unread_keys_name_the_full_key(tmp_path: Path) -> None
     sc = load_scenario(tmp_path / "s.toml")
     with pytest.raises(ScenarioError, match=r"variants\.mine2\.controller\.kind: cannot import 'nothere'"):
         build_loop(sc, "mine2")
-    _write(tmp_path, {"t.toml": 'description = "x"\n[controller]\nK1 = [1.0, 1.0]\n'
+    _write(tmp_path, {"t.toml": 'description = "x"\n[controller]\nregressor = "desired"\n'
                       '[variants.p]\ncontroller = { kind = "pd" }\n'})
-    with pytest.raises(ScenarioError, match=r"t\.toml: controller\.K1: not a key of any variant's controller kind"):
+    with pytest.raises(ScenarioError, match=r"t\.toml: controller\.regressor: not a key of any variant's controller kind"):
         load_scenario(tmp_path / "t.toml")
 
 
