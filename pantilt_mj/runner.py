@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -23,14 +23,14 @@ from .control.base import KIND_USER, KINDS, BaselineLaw, ControllerContext, User
 from .plant.dynamics import inertia
 from .control.hybrid import G_ALPHA, G_TAUMAX, HybridLaw, LawConfig, gain_check
 from .sim.loop import ClosedLoop, RunResult
-from .sim.metrics import compute_metrics, window_metrics
+from .sim.metrics import MetricsStream
 from .sensing.observer import CascadedHGO, ObserverConfig
 from .plant.model import cogging_params, load_model, read_params, torque_limits
 from .sim.record import Record
 from .scenario.schema import Scenario, wrap
 from .trajectory import PaperTrajectory
 
-__all__ = ["VariantRun", "RunInterrupted", "build_loop", "run_variant", "finish_variant", "compare_summary",
+__all__ = ["VariantRun", "RunInterrupted", "build_loop", "run_ticks", "run_seconds", "MAX_TICKS", "WINDOW_SECONDS", "run_variant", "finish_variant", "compare_summary",
            "attribution", "evaluate_checks", "PAPER_TABLES", "ATTRIBUTION_CRITERIA"]
 
 # Tables 1-2 of the paper: (with AFB, without AFB) per axis and criterion.
@@ -52,7 +52,8 @@ class VariantRun:
     loop: ClosedLoop
 
     @property
-    def record(self) -> Record:
+    def record(self) -> Record | None:
+        """The whole run's record (None when it ran with ``keep_record=False``)."""
         return self.result.record
 
 
@@ -60,20 +61,58 @@ def _trajectory(sc: Scenario) -> PaperTrajectory:
     return PaperTrajectory(start=sc.trajectory.start)
 
 
+#: ticks the float tick times k·dt (and MuJoCo's clock) count exactly: a longer run is refused
+MAX_TICKS = 1 << 53
+#: simulated seconds per window of a run that does not keep its record (ClosedLoop.window_ticks)
+WINDOW_SECONDS = 2.0
+
+
+def run_ticks(sc: Scenario, duration: float | None = None) -> int:
+    """Control ticks of a run of ``duration`` s (default the scenario's); UserError when not positive
+    or beyond :data:`MAX_TICKS`."""
+    dt = 1.0 / sc.simulation.control_rate
+    T_run = sc.simulation.duration if duration is None else duration
+    if not T_run > 0:
+        raise UserError(f"--duration: must be positive, got {T_run}")
+    ticks = T_run / dt + 1e-9
+    if not ticks < MAX_TICKS:
+        raise UserError(f"--duration: {T_run:g} s is {ticks:.3g} control ticks, beyond the 2**53 a float tick "
+                        f"count holds exactly (at most {MAX_TICKS * dt:.4g} s at {sc.simulation.control_rate:g} Hz)")
+    return int(np.floor(ticks))
+
+
+#: simulated seconds per wall-clock second of the paper scenario on this 2-core machine (bench_loop.py),
+#: for the estimate a long run prints before it starts
+SIM_PER_WALL = {"compiled": 60.0, "python": 8.0}
+
+
+def run_seconds(duration: float, engine: str) -> float:
+    """About how long (wall-clock s) one run of ``duration`` simulated seconds takes on ``engine``."""
+    return duration / SIM_PER_WALL.get(engine, SIM_PER_WALL["python"])
+
+
+def _desired_sampler(traj: PaperTrajectory, dt: float) -> Callable[[int, int], np.ndarray]:
+    """q_d, q̇_d, q̈_d of ticks k0..k1-1, shape (k1 - k0, 3, n) (a ClosedLoop sampler)."""
+    def desired(k0: int, k1: int) -> np.ndarray:
+        s = traj.sample(np.arange(k0, k1) * dt)
+        return np.stack([s.q, s.qd, s.qdd], axis=1)
+    return desired
+
+
 def build_loop(sc: Scenario, variant: str, seed: int | None = None, duration: float | None = None,
-               on_chunk: Callable[[Record, int, int], None] | None = None) -> ClosedLoop:
-    """The closed loop a scenario describes for one variant (nothing is run)."""
+               on_chunk: Callable[[Record, int, int], None] | None = None,
+               keep_record: bool = True) -> ClosedLoop:
+    """The closed loop a scenario describes for one variant (nothing is run, nothing sampled).
+
+    ``keep_record``: the loop keeps the whole run's record (one window); else it runs in windows of
+    :data:`WINDOW_SECONDS`, its memory bounded whatever the duration (its sinks see every window).
+    """
     try:
         model = load_model(sc.model_path(), sc.plant.overrides())
         true = read_params(model)
         traj = _trajectory(sc)
         dt = 1.0 / sc.simulation.control_rate
-        T_run = sc.simulation.duration if duration is None else duration
-        if not T_run > 0:
-            raise UserError(f"--duration: must be positive, got {T_run}")
-        ticks = int(np.floor(T_run / dt + 1e-9))
-        s = traj.sample(np.arange(ticks) * dt)
-        desired = np.ascontiguousarray(np.stack([s.q, s.qd, s.qdd], axis=1))
+        ticks = run_ticks(sc, duration)
         v = sc.variants[variant]
         cc = sc.controller_for(variant)
         enc_kw = {k: x for k, x in sc.encoder.model_dump(exclude={"side"}).items() if x is not None}
@@ -84,7 +123,8 @@ def build_loop(sc: Scenario, variant: str, seed: int | None = None, duration: fl
         enc = Encoder(EncoderConfig(**enc_kw), n=2, seed=seed)
         obs = CascadedHGO(obs_cfg, n=2, dt=dt)
         actions, dist = compile_events(sc.events, model, law, enc, ticks, dt, seed, traj.period)
-        loop = ClosedLoop(model=model, encoder=enc, observer=obs, law=law, desired=desired,
+        loop = ClosedLoop(model=model, encoder=enc, observer=obs, law=law, desired=_desired_sampler(traj, dt),
+                          ticks=ticks, window_ticks=None if keep_record else int(round(WINDOW_SECONDS / dt)),
                           control_dt=dt, on_chunk=on_chunk, disturbance=dist, actions=actions,
                           noise_always=needs_noise(sc.events), true_params=true,
                           reference_period=traj.period, encoder_side=sc.encoder.side,
@@ -157,9 +197,18 @@ def _hybrid(cfg: LawConfig, cc: object, true: object, traj: PaperTrajectory, dt:
 
 
 def run_variant(sc: Scenario, variant: str, seed: int | None = None, duration: float | None = None,
-                on_chunk: Callable[[Record, int, int], None] | None = None) -> VariantRun:
-    """Build and run one variant; KeyboardInterrupt propagates (``loop.result`` holds the partial run)."""
-    loop = build_loop(sc, variant, seed, duration, on_chunk)
+                on_chunk: Callable[[Record, int, int], None] | None = None, keep_record: bool = True,
+                sinks: Sequence[Callable[[Record], None]] = ()) -> VariantRun:
+    """Build and run one variant; Ctrl-C raises :class:`RunInterrupted` with the partial run.
+
+    ``keep_record`` (:func:`build_loop`): False runs in bounded memory, ``VariantRun.record`` is then None
+    and ``sinks`` (each window of the record, :class:`~pantilt_mj.sim.loop.ClosedLoop`) are how the record
+    leaves the run; the metrics are accumulated the same way either way (:class:`MetricsStream`).
+    """
+    loop = build_loop(sc, variant, seed, duration, on_chunk, keep_record)
+    stream = MetricsStream(loop.n, loop.control_dt, loop.reference_period, loop.law.gains[G_TAUMAX],
+                           t_from=min((e.start for e in sc.events), default=0.0))
+    loop.sinks = (stream, *sinks)
     seed = sc.simulation.seed if seed is None else seed
     q0 = None if sc.plant.q0 is None else np.asarray(sc.plant.q0)
     t0 = time.perf_counter()
@@ -169,9 +218,9 @@ def run_variant(sc: Scenario, variant: str, seed: int | None = None, duration: f
         wall = time.perf_counter() - t0
         if getattr(loop, "result", None) is None:
             raise
-        raise RunInterrupted(finish_variant(sc, variant, seed, loop, loop.result, wall)) from None
+        raise RunInterrupted(finish_variant(sc, variant, seed, loop, loop.result, wall, stream)) from None
     wall = time.perf_counter() - t0
-    return finish_variant(sc, variant, seed, loop, loop.result, wall)
+    return finish_variant(sc, variant, seed, loop, loop.result, wall, stream)
 
 
 class RunInterrupted(KeyboardInterrupt):
@@ -183,11 +232,10 @@ class RunInterrupted(KeyboardInterrupt):
 
 
 def finish_variant(sc: Scenario, variant: str, seed: int, loop: ClosedLoop, result: RunResult,
-                   wall: float) -> VariantRun:
-    """Metrics of a (possibly partial) run."""
+                   wall: float, stream: MetricsStream) -> VariantRun:
+    """Metrics of a (possibly partial) run, from the stream that saw its record."""
     true = loop.true_params
-    m = compute_metrics(result.record, loop.reference_period, np.asarray(true.J), np.asarray(true.Fs),
-                        loop.law.gains[G_TAUMAX])
+    m = stream.metrics(np.asarray(true.J), np.asarray(true.Fs))
     v = sc.variants[variant]
     kind = sc.controller_for(variant).kind
     hybrid = isinstance(loop.law, HybridLaw)
@@ -210,7 +258,7 @@ def finish_variant(sc: Scenario, variant: str, seed: int, loop: ClosedLoop, resu
         "gain_check_33": gain_check(loop.law.config).to_dict() if hybrid else None,
         "events": event_records(sc),
         # the criteria from the first event on (the whole run without events): what the stress did
-        "from_first_event": window_metrics(result.record, min((e.start for e in sc.events), default=0.0)),
+        "from_first_event": stream.window(),
         "version": __version__,
         "timing": {"wall_s": wall, "sim_per_wall": (m["t_end"] or 0.0) / wall if wall > 0 else None,
                    "engine": loop.engine},

@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..errors import UserError
-from ..output.files import Outputs
+from ..output.files import DEFAULT_CONNECT_TIMEOUT, Outputs
 from ..output.report import format_attribution, format_robustness, format_tables, robustness_entry, robustness_files
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -123,7 +123,7 @@ def _preflight(sc, variants: Sequence[str], args: argparse.Namespace) -> None:  
 
     _check_duration(args, sc)
     for v in variants:
-        build_loop(sc, v, seed=args.seed, duration=args.duration)
+        build_loop(sc, v, seed=args.seed, duration=args.duration, keep_record=False)  # checks, allocates little
 
 
 def _check_viewer_flags(args: argparse.Namespace) -> None:
@@ -146,6 +146,11 @@ def _check_viewer_flags(args: argparse.Namespace) -> None:
             port = None
         if parts.scheme not in ("rerun", "rerun+http", "rerun+https") or not parts.hostname or port is None:
             raise UserError(f"--connect: not a Rerun viewer URL like rerun+http://127.0.0.1:9876/proxy, got {url!r}")
+        from ..output.recording import viewer_problem
+
+        problem = viewer_problem(url, args.connect_timeout)
+        if problem:
+            raise UserError(f"--connect: the viewer {problem} (--connect-timeout S waits longer)")
 
 
 # -- plant ----------------------------------------------------------------
@@ -225,7 +230,8 @@ def _recorder(args: argparse.Namespace, sc, outputs: Outputs, path: Path, roots:
                    true_params={"J": _np.asarray(true.J), "Fs": _np.asarray(true.Fs)},
                    spawn=live, connect=connect, target=path,
                    duration=args.duration or sc.simulation.duration,
-                   chunk_seconds=0.1 if (live or connect) else 2.0)
+                   chunk_seconds=0.1 if (live or connect) else 2.0, rate_hz=sc.recording.rate_hz,
+                   connect_timeout=getattr(args, "connect_timeout", DEFAULT_CONNECT_TIMEOUT))
     rec.streaming = bool(live or connect)
     return rec
 
@@ -245,9 +251,11 @@ def _streaming(rec) -> bool:  # noqa: ANN001
     return rec is not None and rec.streaming
 
 
-def _log_to(rec, root: str):  # noqa: ANN001, ANN202
-    """While streaming to a viewer, log each ~0.1 s chunk as the loop produces it."""
-    return (lambda record, a, b: rec.log_chunk(root, record, a, b)) if _streaming(rec) else None
+def _log_to(rec, root: str, always: bool = False):  # noqa: ANN001, ANN202
+    """While streaming to a viewer (or ``always``: a run that keeps no record), log each ~0.1 s chunk as the
+    loop produces it."""
+    return (lambda record, a, b: rec.log_chunk(root, record, a, b)) if rec is not None and (
+        always or _streaming(rec)) else None
 
 
 def _log_run(rec, root: str, vr) -> None:  # noqa: ANN001
@@ -256,7 +264,7 @@ def _log_run(rec, root: str, vr) -> None:  # noqa: ANN001
         return
     from ..sim.events import event_spans
 
-    if not _streaming(rec):
+    if not _streaming(rec) and vr.record is not None:
         rec.log_chunk(root, vr.record, 0, vr.record.size)  # one bulk write: cheaper than 0.1 s pieces
     rec.log_events(root, event_spans(vr.scenario))
 
@@ -280,6 +288,49 @@ def _wrote(paths: Sequence[Path]) -> str:
     return "wrote " + ", ".join(str(p) for p in paths)
 
 
+def _headline(metrics: dict) -> str:
+    """The run's Table 1-2 figures per axis, one line."""
+    def fig(x: float | None, unit: str) -> str:
+        return "n/a" if x is None else f"{x:.4g}{unit}"
+    return "  " + "; ".join(f"{a}: RMS e {fig(x['rms_e_deg'], '°')}, worst e {fig(x['worst_e_deg'], '°')}, "
+                            f"RMS τ {fig(x['rms_tau'], ' N·m')}" for a, x in metrics["axes"].items())
+
+
+def _check_room(args: argparse.Namespace, sc, out: Path, roots: int) -> None:  # noqa: ANN001
+    """Say what a long run will cost, and refuse a recording the disk cannot hold, before anything is written."""
+    from ..output.files import room_problem
+    from ..output.recording import recording_bytes
+    from ..runner import run_seconds
+
+    duration = args.duration or sc.simulation.duration
+    size = 0 if args.no_record else recording_bytes(roots, duration, sc.simulation.control_rate, sc.recording.rate_hz)
+    wall = roots * run_seconds(duration, sc.simulation.engine)
+    if size > LARGE_RECORDING_BYTES or wall > LONG_RUN_SECONDS:
+        what = f"about {size / 1e6:,.0f} MB of recording, " if size else ""
+        print(f"{sc.name}: {duration:g} s simulated: {what}about {_span(wall)} (estimates)", file=sys.stderr)
+    if size:
+        folder = next((p for p in (out, *out.parents) if p.exists()), Path("."))
+        room = room_problem(folder, size)
+        if room:
+            raise UserError(f"--duration: a {duration:g} s recording of {sc.path} needs about {size / 1e6:,.0f} MB "
+                            f"({room}); use --no-record, a shorter --duration or a lower recording.rate_hz")
+
+
+def _span(seconds: float) -> str:
+    """A wall-clock estimate in words."""
+    if seconds < 120:
+        return f"{seconds:.0f} s"
+    if seconds < 7200:
+        return f"{seconds / 60:.0f} min"
+    if seconds < 2 * 86400:
+        return f"{seconds / 3600:.1f} h"
+    return f"{seconds / 86400 / 365.25:.3g} years" if seconds > 365 * 86400 else f"{seconds / 86400:.0f} days"
+
+
+# a run bigger or longer than these says so before it starts (bytes; wall-clock seconds)
+LARGE_RECORDING_BYTES, LONG_RUN_SECONDS = 200_000_000, 60.0
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from ..runner import run_variant
 
@@ -290,15 +341,21 @@ def cmd_run(args: argparse.Namespace) -> int:
     _check_viewer_flags(args)
     _preflight(sc, [variant], args)
     out = _top(args) / sc.name / variant
+    _check_room(args, sc, out, 1)
     outputs = Outputs(force=args.force)
     outputs.add(out / "metrics.json")
     _declare_recording(outputs, out / "run.rrd", args.no_record)
+    duration = args.duration or sc.simulation.duration
+    progress = _Progress(duration, enabled=not args.no_progress and sys.stderr.isatty())
     with outputs:
         rec = _recorder(args, sc, outputs, out / "run.rrd", ["run"], variant)
         try:
             try:
-                vr = run_variant(sc, variant, seed=args.seed, duration=args.duration, on_chunk=_log_to(rec, "run"))
+                vr = run_variant(sc, variant, seed=args.seed, duration=args.duration, keep_record=False,
+                                 on_chunk=_chain(_log_to(rec, "run", always=True),
+                                                 progress.start(variant, 1.0 / sc.simulation.control_rate)))
             except KeyboardInterrupt as exc:
+                progress.close()
                 partial = getattr(exc, "partial", None)  # runner.RunInterrupted: the run up to Ctrl-C
                 if partial is None:
                     raise
@@ -309,16 +366,20 @@ def cmd_run(args: argparse.Namespace) -> int:
                 written = outputs.commit_partial()
                 print(f"{sc.name} [{variant}]: interrupted at t = {partial.metrics['t_end']:.3f} s; "
                       f"{_wrote(written)} (previous results untouched)", file=sys.stderr)
+                print(_headline(partial.metrics), file=sys.stderr)
                 print("interrupted", file=sys.stderr)
                 return EXIT_INTERRUPTED
+            progress.close()
             outputs.write_json(out / "metrics.json", vr.metrics)
             _log_run(rec, "run", vr)
             if rec is not None:
                 rec.finish(vr.metrics)
         finally:
+            progress.close()
             if rec is not None:
                 rec.close()
     _print_status(sc.name, variant, vr.metrics)
+    print(_headline(vr.metrics))
     print(_wrote(outputs.targets))
     return _exit_for(vr.metrics["status"])
 
@@ -425,7 +486,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
                 try:
                     for v in sc.variants:
                         on_chunk = _chain(progress.start(f"{sc.name} [{v}]", dt), _log_to(rec, v))
-                        vr = run_variant(sc, v, seed=args.seed, duration=args.duration, on_chunk=on_chunk)
+                        vr = run_variant(sc, v, seed=args.seed, duration=args.duration, on_chunk=on_chunk,
+                                         keep_record=rec is not None)  # without a recording: bounded memory
                         progress.finish(length[sc.name])
                         runs[v] = vr
                         outputs.write_json(out / v / "metrics.json", vr.metrics)
@@ -713,6 +775,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--variant", metavar="V", help="variant name (default: the scenario's first, afb for paper)")
     s.add_argument("--live", action="store_true",
                    help="spawn a Rerun viewer and stream while running (needs a display; the file is still written)")
+    s.add_argument("--connect-timeout", type=SECONDS, default=DEFAULT_CONNECT_TIMEOUT, metavar="S",
+                   help=f"give up when the viewer (--connect, --live) does not answer within S seconds "
+                   f"(default {DEFAULT_CONNECT_TIMEOUT:g})")
+    progress_flag(s)
     s.add_argument("--connect", metavar="URL",
                    help="also stream to a running Rerun viewer, e.g. rerun+http://127.0.0.1:9876/proxy")
     run_flags(s)

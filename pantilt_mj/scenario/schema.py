@@ -52,6 +52,15 @@ class Simulation(_Section):
         "or python (the reference engine; same record to the bit); --engine overrides it (docs/engine.md)")
 
 
+class Recording(_Section):
+    """What a run's recording (run.rrd) holds."""
+
+    rate_hz: float | None = Field(
+        None, gt=0, description="highest rate of anything recorded, Hz: the error and torque panels are decimated "
+        "to it, the other panels (250 Hz) and the 3D view (50 Hz) capped at it; the metrics use every tick "
+        "(default: the control rate, the paper's recording; docs/long-runs.md)")
+
+
 class Plant(_Section):
     """The MJCF plant and parameter overrides (models/README.md lists the defaults)."""
 
@@ -295,6 +304,7 @@ class Scenario(_Section):
     name: str = Field("", description="short name; default the file's stem")
     description: str = Field("", description="what the experiment asks")
     simulation: Simulation = Field(default_factory=Simulation)
+    recording: Recording = Field(default_factory=Recording)
     plant: Plant = Field(default_factory=Plant)
     trajectory: Trajectory = Field(default_factory=Trajectory)
     encoder: Encoder = Field(default_factory=Encoder)

@@ -64,7 +64,7 @@ from __future__ import annotations
 
 import copy
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Annotated, Literal, Union
 
 import numpy as np
@@ -476,8 +476,8 @@ def compile_events(
     dt: float,
     seed: int,
     period: float,
-) -> tuple[list["Action"], np.ndarray]:
-    """Actions and the ``(ticks, n)`` disturbance torque array for ``events`` on a run of ``ticks`` ticks.
+) -> tuple[list["Action"], "Disturbance"]:
+    """Actions and the disturbance torque (a :class:`Disturbance`) for ``events`` on a run of ``ticks`` ticks.
 
     ``period`` is the trajectory's period (for ``torque_sine`` with
     ``period = "trajectory"``). Events after the run (a shortened
@@ -492,7 +492,7 @@ def compile_events(
     from .loop import Action
 
     n = len(_JOINTS)
-    dist = np.zeros((ticks, n))
+    dist = Disturbance(n)
     from ..plant.model import drive_joint
 
     dadr = {j: int(model.joint(drive_joint(model, j)).dofadr[0]) for j in _JOINTS}  # J, Fs, Fv live on the drive
@@ -578,15 +578,15 @@ def compile_events(
                 k1 = min(ticks, max(k1, k0 + 1))
             if k1 <= k0:
                 continue
-            t = np.arange(k0, k1) * dt
             if isinstance(ev, TorqueSine):
                 P = period if ev.period == "trajectory" else float(ev.period)
-                dist[k0:k1, j] += ev.amplitude * np.sin(2.0 * np.pi * t / P + ev.phase)
+                dist.add(j, k0, k1, lambda k, a=ev.amplitude, P=P, ph=ev.phase: a * np.sin(2.0 * np.pi * (k * dt) / P + ph))
             elif isinstance(ev, (TorqueStep, TorquePulse)):
-                dist[k0:k1, j] += ev.value
+                dist.add(j, k0, k1, lambda k, v=ev.value: v)
             elif isinstance(ev, TorqueRandom):
                 ss = np.random.SeedSequence([ev.seed]) if ev.seed is not None else np.random.SeedSequence([seed, i, 7])
-                dist[k0:k1, j] += _band_limited(np.random.default_rng(ss), k1 - k0, dt, ev.bandwidth, ev.std)
+                x = _band_limited(np.random.default_rng(ss), k1 - k0, dt, ev.bandwidth, ev.std)
+                dist.add(j, k0, k1, lambda k, x=x, k0=k0: x[k - k0])
             continue
         s = setter(res)
         before = current.get(res, s.nominal)
@@ -628,6 +628,31 @@ def compile_events(
                 s.write(s.nominal, loop)
         actions.insert(0, Action(tick=-1, apply=restore, label="nominal parameters"))
     return actions, dist
+
+
+class Disturbance:
+    """The external torque of a run's torque events, tick by tick: ``dist(k0, k1)`` is shape (k1 - k0, n),
+    N·m, held over each tick (a :data:`pantilt_mj.sim.loop.Sampler`).
+
+    Each event is a term on one joint over ticks [a, b): a function of the ticks (an int array),
+    summed in event order from zero; a random torque's samples are drawn once, over its whole span.
+    """
+
+    def __init__(self, n: int) -> None:
+        self.n = n
+        self.terms: list[tuple[int, int, int, Callable[[np.ndarray], np.ndarray | float]]] = []
+
+    def add(self, j: int, a: int, b: int, value: Callable[[np.ndarray], np.ndarray | float]) -> None:
+        """A term on joint ``j`` over ticks [a, b): ``value(k)`` N·m at ticks ``k``."""
+        self.terms.append((j, a, b, value))
+
+    def __call__(self, k0: int, k1: int) -> np.ndarray:
+        out = np.zeros((k1 - k0, self.n))
+        for j, a, b, value in self.terms:
+            lo, hi = max(a, k0), min(b, k1)
+            if lo < hi:
+                out[lo - k0:hi - k0, j] += value(np.arange(lo, hi))
+        return out
 
 
 def _band_limited(rng: np.random.Generator, m: int, dt: float, bandwidth: float, std: float) -> np.ndarray:

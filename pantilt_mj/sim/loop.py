@@ -24,6 +24,7 @@ acceleration is computed), i.e. one physics step old.
 
 from __future__ import annotations
 
+import copy
 import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -50,6 +51,9 @@ __all__ = ["ClosedLoop", "RunResult", "Action", "installed_control", "ENGINES", 
 
 ENGINES = ("compiled", "python")
 
+#: ``sampler(k0, k1)``: an array's rows for ticks k0..k1-1 (the desired samples, the disturbance)
+Sampler = Callable[[int, int], np.ndarray]
+
 @dataclass(frozen=True)
 class Action:
     """Something the loop does at a control tick (a scenario event): ``apply(loop, k)``; a negative tick: at reset."""
@@ -63,7 +67,7 @@ class Action:
 class RunResult:
     """What a run produced. ``status``: completed, diverged or interrupted."""
 
-    record: Record
+    record: Record | None  # None when the run was windowed (ClosedLoop.window_ticks): the sinks had it
     status: str
     t_end: float
     reason: str = ""
@@ -93,12 +97,26 @@ class installed_control:
 class ClosedLoop:
     """Encoder → CHGO → hybrid law on a MuJoCo pan-tilt, sampled at ``control_dt``.
 
-    ``desired``: shape (K, 3, n), q_d, q̇_d, q̈_d at every tick k·control_dt
-    (K ticks = the run). ``disturbance``: (K, n) external torque (N·m) held
-    over each tick, applied through ``qfrc_applied``. ``actions``: scenario
+    ``desired``: q_d, q̇_d, q̈_d per tick, either an array of shape (K, 3, n) for every tick
+    k·control_dt of the run (K ticks = the run) or a sampler ``desired(k0, k1)`` giving ticks k0..k1-1,
+    shape (k1 - k0, 3, n), with the run's length in ``ticks``. ``disturbance``: external torque (N·m)
+    held over each tick, applied through ``qfrc_applied``, likewise an array (K, n) or a sampler
+    ``disturbance(k0, k1)`` (k1 - k0, n) (default none). ``actions``: scenario
     events applied at their tick, before the tick's first physics step
     (pantilt_mj.sim.events). ``engine``: ``"compiled"`` or ``"python"`` (module
     docstring).
+
+    **Windows.** ``window_ticks`` (default None: one window, the whole run) bounds the memory of a run:
+    the desired samples, the encoder noise, the disturbance and the :class:`Record` are kept for one
+    window of that many ticks at a time, refilled from the samplers (arrays need the one window), and
+    each filled window goes to every ``sinks`` callable (``sink(record)``, the window's rows, tick
+    ``record.first`` first; valid during the call only) before the next is written; without
+    ``window_ticks`` ``record`` (and ``RunResult.record``) is the whole run's record, else the last
+    window's (and ``RunResult.record`` None). The noise stream is the same whichever the window (the encoder's
+    generator as it was when the loop was built, drawn window by window). ``on_chunk(record, a, b)``
+    gets rows a..b of the current window every ``chunk_seconds`` of simulated time (progress, live
+    viewers), valid during the call only.
+
     ``noise_always``: pre-draw encoder noise even when the configured noise
     is 0 (an event raises it at runtime). ``encoder_side``: "motor" or
     "link" (default: motor on a compliant plant, else link; see
@@ -118,9 +136,9 @@ class ClosedLoop:
     encoder: Encoder
     observer: CascadedHGO
     law: "HybridLaw | BaselineLaw | UserLaw"
-    desired: np.ndarray
+    desired: "np.ndarray | Sampler"
     control_dt: float
-    disturbance: np.ndarray | None = None
+    disturbance: "np.ndarray | Sampler | None" = None
     actions: Sequence[Action] = ()
     noise_always: bool = False
     true_params: PlantParams | None = None
@@ -132,6 +150,9 @@ class ClosedLoop:
     on_chunk: Callable[[Record, int, int], None] | None = None
     engine: str = "compiled"
     true_state: bool = False
+    ticks: int | None = None
+    window_ticks: int | None = None
+    sinks: Sequence[Callable[[Record], None]] = ()
     data: mujoco.MjData = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -150,7 +171,15 @@ class ClosedLoop:
         if m.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4:
             from ..errors import UserError
             raise UserError("plant.model: RK4 integrator calls mjcb_control four times a step; use implicitfast or Euler")
-        self.ticks = self.desired.shape[0]
+        if callable(self.desired):
+            if self.ticks is None:
+                raise ValueError("ticks: needed with a desired sampler")
+        else:
+            self.ticks = self.desired.shape[0]
+        self._W = self.ticks if self.window_ticks is None else max(1, min(int(self.window_ticks), self.ticks))
+        whole = self._W == self.ticks
+        if not whole and not (callable(self.desired) and (self.disturbance is None or callable(self.disturbance))):
+            raise ValueError("window_ticks: a windowed run needs samplers for desired and disturbance, not arrays")
         self.qadr = np.array([m.joint(j).qposadr[0] for j in JOINTS], dtype=np.int64)
         self.dadr = np.array([m.joint(j).dofadr[0] for j in JOINTS], dtype=np.int64)
         self.uadr = np.array([m.actuator(j).id for j in JOINTS], dtype=np.int64)
@@ -163,21 +192,52 @@ class ClosedLoop:
         self._cog[2] = self.madr
         self._cog[3] = [d.dofadr[0] for d in drive]
         self.data = mujoco.MjData(m)
+        W = self._W
+        self._des = np.empty((W, 3, self.n)) if callable(self.desired) else self.desired
         if self.disturbance is None:
-            self.disturbance = np.zeros((self.ticks, self.n))
-        self.noise = self.encoder.draw_noise(self.ticks, always=self.noise_always)
-        self.record = Record(n=self.n, capacity=self.ticks)
+            self._dist = np.zeros((W, self.n))
+        else:
+            self._dist = np.empty((W, self.n)) if callable(self.disturbance) else self.disturbance
+        if whole:
+            self.noise = self.encoder.draw_noise(self.ticks, always=self.noise_always)
+        else:  # drawn per window from the generator as it is now, restarted at each reset
+            self._rng0 = copy.deepcopy(self.encoder.rng)
+            self.noise = np.zeros((W, self.n))
+        self.record = Record(n=self.n, capacity=W)
         self._work = np.zeros((4 + self.compute_delay_ticks, self.n))
         self._est = np.zeros((3, self.n))
         self._actions = sorted(self.actions, key=lambda a: a.tick)
+        self._k0 = 0
+
+    def _fill(self, k0: int) -> None:
+        """The window from tick ``k0``: its desired samples, disturbance and encoder noise."""
+        self._k0 = k0
+        self.record.first, self.record.size = k0, 0
+        c = min(self._W, self.ticks - k0)
+        if callable(self.desired):
+            self._des[:c] = self.desired(k0, k0 + c)
+        else:  # an array (set after construction, too): the whole run's
+            self._des = self.desired
+        if callable(self.disturbance):
+            self._dist[:c] = self.disturbance(k0, k0 + c)
+        elif self.disturbance is not None:
+            self._dist = self.disturbance
+        if self._W < self.ticks:
+            self.noise[:c] = self.encoder.draw_noise(c, always=self.noise_always)
+
+    def _flush(self) -> None:
+        """The window's filled rows to every sink."""
+        if self.record.size:
+            for sink in self.sinks:
+                sink(self.record)
 
     # -- the callback -----------------------------------------------------
     def tick_arrays(self) -> tuple[np.ndarray, ...]:
-        """The arrays of :func:`_tick` after the MuJoCo ones, in its argument order: up to the whole
-        record, whose row k the tick gets, then (after the ``afb`` flag) ``eadr`` and the cogging array
+        """The arrays of :func:`_tick` after the MuJoCo ones, in its argument order: up to the window's
+        record, whose row k - k0 the tick gets, then (after the ``afb`` flag) ``eadr`` and the cogging array
         (the compiled engine unpacks the same list)."""
         enc, obs, law = self.encoder, self.observer, self.law
-        return (self.qadr, self.dadr, self.uadr, self.desired, self.noise, self.disturbance,
+        return (self.qadr, self.dadr, self.uadr, self._des, self.noise, self._dist,
                 enc.params, enc.buf, enc.head, obs.Ad, obs.Bd, obs.x,
                 law.gains, law.scal, law.int_e, law.mem, law.phi,
                 self._work, self._est, law.out, self.record.data, self.eadr, self._cog)
@@ -186,39 +246,40 @@ class ClosedLoop:
         if d.time < self._t_next or self._k >= self._stop:
             return
         k = self._k
+        i = k - self._k0
         *arrays, rec, eadr, cog = self.tick_arrays()
         kind = getattr(self.law, "kind", 0)
         try:
             if kind == KIND_USER:
-                status = self._user_tick(k, d, arrays, rec[k], eadr, cog)
+                status = self._user_tick(k, i, d, arrays, rec[i], eadr, cog)
                 if status < 0:
                     return
             else:
-                status = _tick(k, self.control_dt, d.qpos, d.qvel, d.qacc, d.ctrl, d.qfrc_applied,
-                               *arrays, rec[k], self.law.config.has_J, eadr, cog, kind, self.true_state)
+                status = _tick(k, i, self.control_dt, d.qpos, d.qvel, d.qacc, d.ctrl, d.qfrc_applied,
+                               *arrays, rec[i], self.law.config.has_J, eadr, cog, kind, self.true_state)
         except Exception as exc:  # noqa: BLE001 - as the compiled engine: the run ends, the process goes on
             print(f"pantilt_mj: tick {k}: {type(exc).__name__}: {exc}", file=sys.stderr)
             self._stop, self._reason = k, REASONS[STATUS_FAULT]
             d.ctrl[:] = 0.0
             return
         self._k = k + 1
-        self.record.size = self._k
+        self.record.size = self._k - self._k0
         self._t_next = self._k * self.control_dt - 0.5 * m.opt.timestep
         if status != STATUS_OK:
             self._stop = self._k
             self._reason = REASONS[status]
             d.ctrl[:] = 0.0
 
-    def _user_tick(self, k: int, d: mujoco.MjData, arrays: list[np.ndarray], row: np.ndarray, eadr: np.ndarray,
+    def _user_tick(self, k: int, i: int, d: mujoco.MjData, arrays: list[np.ndarray], row: np.ndarray, eadr: np.ndarray,
                    cog: np.ndarray) -> int:
         """A user's controller: compiled sensing, the Python step, compiled actuation; -1 when the step failed
         (the run ends with its reason, ``ctrl`` zero, that tick not recorded)."""
         (qadr, dadr, uadr, desired, noise, dist, enc_p, enc_b, enc_h, Ad, Bd, obs_x,
          gains, _scal, _int_e, _mem, phi, work, est, out) = arrays
-        _sense(k, d.qpos, qadr, eadr, noise, enc_p, enc_b, enc_h, Ad, Bd, obs_x, work, est)
+        _sense(i, d.qpos, qadr, eadr, noise, enc_p, enc_b, enc_h, Ad, Bd, obs_x, work, est)
         if self.true_state:
             _true_state(d.qpos, d.qvel, d.qacc, qadr, dadr, est)
-        des = desired[k]
+        des = desired[i]
         des.flags.writeable = False  # a view: the loop's desired array itself stays writable
         est.flags.writeable = False
         try:
@@ -229,7 +290,7 @@ class ClosedLoop:
             self._stop, self._reason = k, reason
             d.ctrl[:] = 0.0
             return -1
-        return _actuate(k, self.control_dt, d.qpos, d.qvel, d.qacc, d.ctrl, d.qfrc_applied, dadr, uadr, des, dist,
+        return _actuate(k, i, self.control_dt, d.qpos, d.qvel, d.qacc, d.ctrl, d.qfrc_applied, dadr, uadr, des, dist,
                         gains, phi, work, est, out, row, False, cog)
 
     # -- running ----------------------------------------------------------
@@ -237,7 +298,10 @@ class ClosedLoop:
         """Reset plant, encoder, observer and law; the plant starts at rest at ``q0`` (default q_d(0))."""
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
-        q0 = self.desired[0, 0] if q0 is None else np.asarray(q0, dtype=float)
+        if self._W < self.ticks:
+            self.encoder.rng = copy.deepcopy(self._rng0)  # the same noise stream on every run of this loop
+        self._fill(0)
+        q0 = self._des[0, 0] if q0 is None else np.asarray(q0, dtype=float)
         d.qpos[self.qadr] = q0
         d.qpos[self.madr] = q0  # a compliant drive starts with its spring relaxed
         self.encoder.reset(q0)
@@ -249,7 +313,6 @@ class ClosedLoop:
         while pre < len(self._actions) and self._actions[pre].tick < 0:
             self._actions[pre].apply(self, -1)
             pre += 1
-        self.record.size = 0
         self._k, self._ai, self._t_next = 0, pre, -0.5 * m.opt.timestep
         self._stop = self.ticks
         self._reason = ""
@@ -272,12 +335,13 @@ class ClosedLoop:
 
     def run(self, q0: np.ndarray | None = None) -> RunResult:
         """Run all ticks (or until divergence). KeyboardInterrupt propagates after the
-        record is consistent; ``self.result`` then holds the partial run."""
+        record is consistent and its last window went to the sinks; ``self.result`` then holds the
+        partial run."""
         self.reset(q0)
         chunk_ticks = max(1, int(round(self.chunk_seconds / self.control_dt)))
         sent = 0
         status = "completed"
-        self.result = RunResult(self.record, "interrupted", 0.0)
+        self.result = RunResult(self.record if self.window_ticks is None else None, "interrupted", 0.0)
         acts = self._actions
         try:
             with self.control() as engine:
@@ -285,7 +349,8 @@ class ClosedLoop:
                     while self._ai < len(acts) and acts[self._ai].tick <= self._k:
                         acts[self._ai].apply(self, self._k)
                         self._ai += 1
-                    target = min(self._k + chunk_ticks, self._stop)
+                    end = self._k0 + self._W
+                    target = min(self._k + chunk_ticks, self._stop, end)
                     if self._ai < len(acts):
                         target = min(target, acts[self._ai].tick)
                     # ticks k..target-1, each held for its whole control period
@@ -295,19 +360,27 @@ class ClosedLoop:
                         self._stop = self._k
                         self._reason = warn
                     if self.on_chunk is not None and self._k > sent and (
-                            self._k - sent >= chunk_ticks or self._k >= self._stop):
-                        self.on_chunk(self.record, sent, self._k)
+                            self._k - sent >= chunk_ticks or self._k >= self._stop or self._k == end):
+                        self.on_chunk(self.record, sent - self._k0, self._k - self._k0)
                         sent = self._k
+                    if self._k == end and self._k < self._stop:
+                        self._flush()
+                        self._fill(self._k)
+                        engine.push()
         except KeyboardInterrupt:
-            self.result = RunResult(self.record, "interrupted", self._t_end(), "interrupted by the user")
+            if self.on_chunk is not None and self._k > sent:
+                self.on_chunk(self.record, sent - self._k0, self._k - self._k0)
+            self._flush()
+            self.result = RunResult(self.result.record, "interrupted", self._t_end(), "interrupted by the user")
             raise
+        self._flush()
         if self._reason:
             status = "diverged"
-        self.result = RunResult(self.record, status, self._t_end(), self._reason)
+        self.result = RunResult(self.result.record, status, self._t_end(), self._reason)
         return self.result
 
     def _t_end(self) -> float:
-        return float(self.record.t[-1]) if self.record.size else 0.0
+        return (self._k - 1) * self.control_dt if self._k else 0.0
 
 
 register_run_callback(lambda cb: isinstance(getattr(cb, "__self__", None), ClosedLoop))
@@ -328,6 +401,9 @@ class PythonEngine(installed_control):
             raise RuntimeError("the Python engine runs one loop at a time and another run is in progress "
                                "in this process (mjcb_control is process-global); use the compiled engine")
         return super().__enter__()
+
+    def push(self) -> None:
+        """Nothing to hand over: the callback reads the loop itself."""
 
     def step(self, nstep: int) -> None:
         """``nstep`` physics steps."""

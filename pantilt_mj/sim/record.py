@@ -45,13 +45,15 @@ def width(n: int) -> int:
 class Record:
     """A preallocated record of ``capacity`` ticks for ``n`` joints.
 
-    ``data`` has shape ``(capacity, width(n))``; ``size`` rows are filled.
+    ``data`` has shape ``(capacity, width(n))``; ``size`` rows are filled. ``first``: the tick of row 0
+    (a window of a longer run, :class:`pantilt_mj.sim.loop.ClosedLoop`; 0 for a whole run).
     """
 
     n: int
     capacity: int
     data: np.ndarray = field(init=False, repr=False)
     size: int = 0
+    first: int = 0
 
     def __post_init__(self) -> None:
         self.data = np.full((self.capacity, width(self.n)), np.nan)
@@ -72,6 +74,13 @@ class Record:
         """Every field by name, copies trimmed to ``size``."""
         out = {"t": self.t.copy()}
         out.update({k: self[k].copy() for k in FIELDS})
+        return out
+
+    def rows(self, start: int, stop: int) -> "Record":
+        """Rows ``start:stop`` as a record of their own (a copy; ``first`` moves with them)."""
+        out = Record(n=self.n, capacity=stop - start, first=self.first + start)
+        out.data[:] = self.data[start:stop]
+        out.size = stop - start
         return out
 
     @classmethod

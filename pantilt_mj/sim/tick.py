@@ -41,29 +41,29 @@ REASONS = {
 
 
 @numba.njit(cache=True)
-def _sense(k: int, qpos: np.ndarray, qadr: np.ndarray, eadr: np.ndarray, noise: np.ndarray,
+def _sense(i: int, qpos: np.ndarray, qadr: np.ndarray, eadr: np.ndarray, noise: np.ndarray,
            enc_params: np.ndarray, enc_buf: np.ndarray, enc_head: np.ndarray, Ad: np.ndarray, Bd: np.ndarray,
            obs_x: np.ndarray, work: np.ndarray, est: np.ndarray) -> None:
     """The tick's first half: link angles q (work[0]), the encoder's angles (work[2]) → encoder y (work[1])
-    → CHGO estimates ``est`` (3, n)."""
+    → CHGO estimates ``est`` (3, n). ``i``: the tick's row in the window arrays (``noise``)."""
     q = work[0]
     y = work[1]
     qe = work[2]
     for j in range(qadr.shape[0]):
         q[j] = qpos[qadr[j]]
         qe[j] = qpos[eadr[j]]
-    encoder_read(qe, enc_params, noise[k], enc_buf, enc_head, y)
+    encoder_read(qe, enc_params, noise[i], enc_buf, enc_head, y)
     chgo_step(Ad, Bd, obs_x, y, est)
 
 
 @numba.njit(cache=True)
 def _actuate(
-    k: int, dt: float, qpos: np.ndarray, qvel: np.ndarray, qacc: np.ndarray, ctrl: np.ndarray, qfrc: np.ndarray,
+    k: int, i: int, dt: float, qpos: np.ndarray, qvel: np.ndarray, qacc: np.ndarray, ctrl: np.ndarray, qfrc: np.ndarray,
     dadr: np.ndarray, uadr: np.ndarray, des: np.ndarray, dist: np.ndarray, gains: np.ndarray, phi: np.ndarray,
     work: np.ndarray, est: np.ndarray, law_out: np.ndarray, row: np.ndarray, afb: bool, cogging: np.ndarray,
 ) -> int:
     """The tick's second half: the controller's outputs → checks, delay ring, ``ctrl``, disturbance and
-    cogging torques, one record row."""
+    cogging torques, one record row. ``k``: the tick, ``i``: its row in the window arrays (``dist``)."""
     n = dadr.shape[0]
     q = work[0]
     y = work[1]
@@ -83,7 +83,7 @@ def _actuate(
         if cogging[0, j] != 0.0:
             qfrc[int(cogging[3, j])] = 0.0  # the rotor's own entry (the link's when rigid: set next)
     for j in range(n):
-        qfrc[dadr[j]] = dist[k, j]
+        qfrc[dadr[j]] = dist[i, j]
     for j in range(n):
         if cogging[0, j] != 0.0:
             qfrc[int(cogging[3, j])] += cogging[0, j] * math.sin(cogging[1, j] * qpos[int(cogging[2, j])])
@@ -106,7 +106,7 @@ def _actuate(
         row[1 + 13 * n + j] = law_out[3, j]
         row[1 + 14 * n + j] = phi[j] if afb else np.nan
         row[1 + 15 * n + j] = phi[n + j]
-        row[1 + 16 * n + j] = dist[k, j]
+        row[1 + 16 * n + j] = dist[i, j]
     return status
 
 
@@ -122,7 +122,7 @@ def _true_state(qpos: np.ndarray, qvel: np.ndarray, qacc: np.ndarray, qadr: np.n
 
 @numba.njit(cache=True)
 def _tick(
-    k: int, dt: float,
+    k: int, i: int, dt: float,
     qpos: np.ndarray, qvel: np.ndarray, qacc: np.ndarray, ctrl: np.ndarray, qfrc: np.ndarray,
     qadr: np.ndarray, dadr: np.ndarray, uadr: np.ndarray,
     desired: np.ndarray, noise: np.ndarray, dist: np.ndarray,
@@ -133,6 +133,10 @@ def _tick(
     eadr: np.ndarray, cogging: np.ndarray, kind: int, true_state: bool,
 ) -> int:
     """One control tick; returns a status code (0 ok).
+
+    ``k`` is the tick (its time k·dt), ``i`` its row in the window arrays ``desired``, ``noise``, ``dist``
+    (and of ``row``'s record): the loop keeps a window of the run's ticks, not the whole run
+    (:class:`pantilt_mj.sim.loop.ClosedLoop`); i = k when the window is the whole run.
 
     ``work`` is (4 + d, n): q, y, the encoder's angle, then a ring of the last d + 1 torque commands (d: the
     computation delay in ticks); the command of tick k is applied at tick k + d, zero before (d = 0: at
@@ -148,13 +152,13 @@ def _tick(
     only): the controller is fed the true state instead of the observer's estimates (the observer still
     runs; the q_hat columns then hold what was fed).
     """
-    _sense(k, qpos, qadr, eadr, noise, enc_params, enc_buf, enc_head, Ad, Bd, obs_x, work, est)
-    des = desired[k]
+    _sense(i, qpos, qadr, eadr, noise, enc_params, enc_buf, enc_head, Ad, Bd, obs_x, work, est)
+    des = desired[i]
     if true_state:
         _true_state(qpos, qvel, qacc, qadr, dadr, est)
     control_step(kind, k, est, des, gains, scal, int_e, mem, phi, law_out)
-    return _actuate(k, dt, qpos, qvel, qacc, ctrl, qfrc, dadr, uadr, des, dist, gains, phi, work, est, law_out,
-                    row, afb, cogging)
+    return _actuate(k, i, dt, qpos, qvel, qacc, ctrl, qfrc, dadr, uadr, des, dist, gains, phi, work, est,
+                    law_out, row, afb, cogging)
 
 
 assert list(FIELDS)[:17] == ["q", "qd", "qdd", "y", "q_hat", "qd_hat", "qdd_hat", "q_des", "qd_des",
