@@ -135,3 +135,17 @@ def test_run_prints_its_headline_figures(tmp_path):
     m = json.loads((tmp_path / "paper" / "afb" / "metrics.json").read_text())
     line = p.stdout.splitlines()[1]
     assert line.startswith("  pan: RMS e ") and f"RMS τ {m['axes']['tilt']['rms_tau']:.4g} N·m" in line, p.stdout
+
+
+def test_the_soak_for_20_periods_completes_and_learns():
+    # scenarios/soak.toml is 1000 periods; CI runs its first 20 (the full run: docs/long-runs.md)
+    sc = load_scenario(ROOT / "scenarios" / "soak.toml")
+    assert sc.simulation.duration == pytest.approx(1000 * 2 * math.pi)
+    for v in ("afb", "no_afb"):
+        m = run_variant(sc, v, duration=20 * 2 * math.pi, keep_record=False).metrics
+        assert m["status"] == "completed" and m["periods"] == 20
+        pan = m["axes"]["pan"]
+        assert pan["last_periods"]["periods"] == 20
+        curve = pan["rms_e_deg_per_period"]
+        assert curve[-1] < curve[0]  # it learns
+        assert pan["last_periods"]["rms_e_deg"] == pytest.approx(math.sqrt(np.mean(np.square(curve))), rel=1e-12)

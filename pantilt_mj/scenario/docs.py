@@ -21,7 +21,7 @@ from pydantic_core import PydanticUndefined
 
 from ..sim import events as ev
 from .schema import (Attribution, AttributionStep, Check, Compare, Controller, Encoder, Expect, Observer, Plant,
-                     Scenario, Simulation, Trajectory, Variant)
+                     Recording, Scenario, Simulation, Trajectory, Variant)
 
 __all__ = ["render", "main"]
 
@@ -250,7 +250,7 @@ def render() -> str:
         *_table(Scenario, skip=("path", "text")),
         "",
     ]
-    sections = [("simulation", Simulation), ("plant", Plant), ("trajectory", Trajectory), ("encoder", Encoder),
+    sections = [("simulation", Simulation), ("recording", Recording), ("plant", Plant), ("trajectory", Trajectory), ("encoder", Encoder),
                 ("observer", Observer), ("controller", Controller)]
     for name, model in sections:
         out += [f"## `[{name}]`", "", _doc(model), "", *_table(model), ""]
