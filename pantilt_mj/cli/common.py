@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING
 
 from ..errors import UserError
 from ..output.files import DEFAULT_CONNECT_TIMEOUT, Outputs
+from ..output.lock import Lock
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..scenario.schema import Scenario
@@ -116,6 +117,11 @@ def out_top(args: argparse.Namespace) -> Path:
     if top.exists() and not top.is_dir():
         raise UserError(f"--out: {top} is a file, not a folder")
     return top
+
+
+def lock(args: argparse.Namespace, folder: Path, what: str) -> None:
+    """Hold ``folder``'s lock until the command ends (output/lock.py: a second writer is refused, exit 2)."""
+    args.hold(Lock(folder, what))
 
 
 def check_duration(args: argparse.Namespace, sc) -> None:  # noqa: ANN001

@@ -10,7 +10,7 @@ from pathlib import Path
 from ..errors import UserError
 from ..output.files import DEFAULT_CONNECT_TIMEOUT, Outputs
 from .common import (EXIT_INTERRUPTED, SCENARIO_HELP, SECONDS, add_command, chain, check_viewer_flags,
-                     declare_recording, engine_override, exit_for, load, log_run, log_to, out_top, preflight,
+                     declare_recording, engine_override, exit_for, load, lock, log_run, log_to, out_top, preflight,
                      print_status, progress_flag, recorder, run_flags, wrote)
 from .compare import _Progress
 
@@ -81,12 +81,13 @@ def run(args: argparse.Namespace) -> int:
     sc = engine_override(load(args.scenario), args)
     variant = sc.pick_variant(args.variant)
     check_viewer_flags(args)
-    preflight(sc, [variant], args)
     out = out_top(args) / sc.name / variant
-    _check_room(args, sc, out, 1)
-    outputs = Outputs(force=args.force)
+    lock(args, out.parent, "run folder")
+    outputs = Outputs(force=args.force, root=out_top(args))
     outputs.add(out / "metrics.json")
     declare_recording(outputs, out / "run.rrd", args.no_record)
+    preflight(sc, [variant], args)  # builds the controller: a user's module is imported only now
+    _check_room(args, sc, out, 1)
     duration = args.duration or sc.simulation.duration
     progress = _Progress(duration, enabled=not args.no_progress and sys.stderr.isatty())
     with outputs:

@@ -26,9 +26,13 @@ instead (segments of :data:`CHATTER_SEGMENT_TICKS` ticks, each mean-removed, rec
 no overlap, their power spectra averaged; the RMS above the cutoff by Parseval over the averaged
 spectrum, the peak at its resolution 1/(segment length)), as ``chatter_method`` says: the exact
 spectrum needs the whole τ column in memory. ``J_hat_min``/``J_hat_max`` bound Ĵ over the run
-(``J_hat`` is the final value), ``rms_tau_per_period`` is RMS τ per full period.
-``saturation_fraction`` counts a tick at the torque limit in force when its window was accumulated
+(``J_hat`` is the final value), ``rms_tau_per_period`` is RMS τ per full period. Ĵ and F̂s are the
+controller's signals ``J_hat`` and ``Fs_hat`` read by name (None for a controller that does not record
+them). ``saturation_fraction`` counts a tick at the torque limit in force when its window was accumulated
 (the final limit for a whole record).
+
+``signals`` (:meth:`MetricsStream.signals`, :func:`signal_metrics`): every signal the controller declares,
+by its name: unit, meaning and per axis the final value, minimum, maximum and RMS (of its finite values).
 """
 
 from __future__ import annotations
@@ -41,7 +45,7 @@ from ..plant.model import JOINTS
 from .record import Record
 
 __all__ = ["compute_metrics", "window_metrics", "CHATTER_CUTOFF_HZ", "CHATTER_EXACT_TICKS", "CHATTER_SEGMENT_TICKS",
-           "LAST_PERIODS", "MetricsStream", "torque_spectrum"]
+           "LAST_PERIODS", "MetricsStream", "signal_metrics", "torque_spectrum"]
 
 # Hz: the torque content above it is chatter (eq 42's fundamental is 1/(2π) ≈ 0.16 Hz; its
 # torque is smooth but for friction's sign steps).
@@ -184,6 +188,7 @@ class MetricsStream:
         self._exact_limit = exact_chatter_ticks
         self._tau: list[np.ndarray] | None = []
         self._welch = _Welch(CHATTER_SEGMENT_TICKS, n)
+        self._signals: dict[str, tuple] = {}  # name: (signal, Σx², count, min, max, {"final": last row}) of finite x
 
     @property
     def ticks(self) -> int:
@@ -213,10 +218,20 @@ class MetricsStream:
                             "qdd_rad_s2": ("qdd_hat", "qdd")}.items():
             self.est[key].add(np.sum(np.square(record[a] - record[b]), axis=0))
         self.sat += np.sum(np.abs(tau) >= self.torque_limit * (1 - 1e-12), axis=0)
-        J = record["J_hat"]
+        J = record.get("J_hat")
         self.J_min = np.minimum(self.J_min, np.min(J, axis=0))
         self.J_max = np.maximum(self.J_max, np.max(J, axis=0))
-        self.J_last, self.Fs_last = J[-1].copy(), record["Fs_hat"][-1].copy()
+        self.J_last, self.Fs_last = J[-1].copy(), record.get("Fs_hat")[-1].copy()
+        for sig in record.signals:
+            x = record[sig.name]
+            fin = [x[np.isfinite(x[:, j]), j] for j in range(self.n)]
+            acc = self._signals.setdefault(sig.name, (sig, _Sum((self.n,)), np.zeros(self.n, dtype=np.int64),
+                                                      np.full(self.n, np.inf), np.full(self.n, -np.inf), {}))
+            acc[1].add(np.array([np.sum(np.square(v)) for v in fin]))
+            acc[2][:] += [len(v) for v in fin]
+            acc[3][:] = [min(m, np.min(v)) if len(v) else m for m, v in zip(acc[3], fin)]
+            acc[4][:] = [max(m, np.max(v)) if len(v) else m for m, v in zip(acc[4], fin)]
+            acc[5]["final"] = x[-1].copy()
         self.t_last = float(t[-1])
         if self._tau is not None:
             if self.ticks <= self._exact_limit:
@@ -267,6 +282,20 @@ class MetricsStream:
         return {"ticks": int(N), "t_end": _f(self.t_last) if N else 0.0, "periods": full,
                 "chatter_cutoff_hz": CHATTER_CUTOFF_HZ, "chatter_method": method, "axes": axes}
 
+    def signals(self) -> dict[str, object]:
+        """metrics.json's ``signals``: per declared signal of the controller, its unit and meaning and per axis
+        ``final``, ``min``, ``max`` and ``rms`` over the windows so far (None where not finite)."""
+        out: dict[str, object] = {}
+        for name, (sig, sq, cnt, mn, mx, last) in self._signals.items():
+            axes = {}
+            for j, ax in enumerate(JOINTS):
+                some = cnt[j] > 0
+                axes[ax] = {"final": _f(last["final"][j]), "min": _f(mn[j]) if some else None,
+                            "max": _f(mx[j]) if some else None,
+                            "rms": _f(np.sqrt(sq.value[j] / cnt[j])) if some else None}
+            out[name] = {"unit": sig.unit, "meaning": sig.meaning, "axes": axes}
+        return out
+
     def window(self) -> dict[str, object]:
         """:func:`window_metrics` from ``t_from``."""
         w = self.from_event
@@ -300,6 +329,13 @@ def compute_metrics(
     stream = MetricsStream(record.n, _record_dt(record), period, torque_limit)
     stream(record)
     return stream.metrics(J_true, Fs_true)
+
+
+def signal_metrics(record: Record) -> dict[str, object]:
+    """:meth:`MetricsStream.signals` of a whole ``record``."""
+    stream = MetricsStream(record.n, _record_dt(record), float("nan"), np.full(record.n, np.inf))
+    stream(record)
+    return stream.signals()
 
 
 def window_metrics(record: Record, t_from: float) -> dict[str, object]:

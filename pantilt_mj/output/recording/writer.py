@@ -23,9 +23,10 @@ import rerun as rr
 
 from ... import __version__
 from ...errors import UserError
-from ...sim.record import Record
+from ...control.signals import Signal
+from ...sim.record import FIELDS, Record
 from ..files import DEFAULT_CONNECT_TIMEOUT, room_problem
-from .blueprint import PANELS, TIMELINE, line_color, make_blueprint, series_path
+from .blueprint import TIMELINE, Panel, line_color, make_blueprint, panels, series_path, signal_panel
 from .geometry import GHOST_INFLATE, GHOST_RGBA, Kinematics, body_paths, entity_part, geom_archetypes, quat_xyzw
 from .viewer import rerun_executable, timelines
 
@@ -243,6 +244,9 @@ class Recorder:
     duration:
         The run's planned length [s]: the plots' time axis spans [0, duration] (None: the
         data's extent as the viewer chooses it).
+    signals:
+        The controllers' signals known up front (their panels are in the first blueprint); a
+        record logged later with others adds their panels and sends the blueprint again.
     """
 
     def __init__(
@@ -261,6 +265,7 @@ class Recorder:
         chunk_seconds: float = DEFAULT_CHUNK_SECONDS,
         target: str | Path | None = None,
         duration: float | None = None,
+        signals: Iterable[Signal] = (),
         rate_hz: float | None = None,
         connect_timeout: float = DEFAULT_CONNECT_TIMEOUT,
     ) -> None:
@@ -280,6 +285,9 @@ class Recorder:
         self.series_rate = None if series_rate is None and rate_hz is None else float(min(series_rate or cap, cap))
         self.chunk_seconds = float(chunk_seconds)
         self.true_params = {k: np.asarray(v, dtype=float) for k, v in (true_params or {}).items()}
+        self._duration = duration
+        # every root's controller signals, in order of first sight (a record's new ones re-send the blueprint)
+        self._signals: dict[str, Signal] = {s.name: s for s in signals}
         self._kin = Kinematics(model)
         self._joints = self._kin.joint_names
         self._paths = body_paths(model)
@@ -310,7 +318,8 @@ class Recorder:
             if connect and connect not in urls:
                 urls.append(connect)
             sinks += [rr.GrpcSink(u) for u in urls]
-            self._rec.set_sinks(*sinks, default_blueprint=make_blueprint(roots, self._joints, model, duration))
+            self._rec.set_sinks(*sinks, default_blueprint=make_blueprint(roots, self._joints, model, duration,
+                                                                              self._signals.values()))
             self._send_meta(dict(meta or {}))
             for r in roots:
                 self._send_static(r)
@@ -356,6 +365,7 @@ class Recorder:
             return
         if record.n != len(self._joints):
             raise ValueError(f"record has {record.n} joints, the model {len(self._joints)} ({', '.join(self._joints)})")
+        self._learn_signals(record.signals)
         first = st.pending[0].data[0, 0] if st.pending else record.data[start, 0]
         span = record.data[stop - 1, 0] - first
         now = time.monotonic()
@@ -509,34 +519,51 @@ class Recorder:
                 continue
             for a in archetypes:
                 rec.log(f"{world}/ghost/{paths[body]}/{name}", a, static=True)
+        for panel in panels(self._signals.values()):
+            self._style(root, panel)
+
+    def _learn_signals(self, signals: Iterable[Signal]) -> None:
+        """Signals not seen before: their panels styled on every root, the blueprint sent again with them."""
+        new = [s for s in signals if s.name not in self._signals]
+        if not new:
+            return
+        self._signals.update((s.name, s) for s in new)
+        for root in self.roots:
+            for s in new:
+                self._style(root, signal_panel(s))
+        self._rec.send_blueprint(make_blueprint(self.roots, self._joints, self.model, self._duration,
+                                                self._signals.values()))
+
+    def _style(self, root: str, panel: Panel) -> None:
+        """The static series styling of one panel of one root (names, colours, widths; event markers)."""
+        rec, st = self._rec, self._state[root]
         multi = len(self.roots) > 1
-        for panel in PANELS:
+        for joint in self._joints:
+            for li, line in enumerate(panel.lines):
+                # short legends (the view's title names the quantity and the joint): a compare's
+                # legend is the variants, one line each
+                label = (root if len(panel.lines) == 1 else f"{root}: {line.label}") if multi else line.label
+                rec.log(
+                    series_path(root, panel.key, joint, line.leaf),
+                    rr.SeriesLines(
+                        names=[label],
+                        colors=[line_color(st.index, li)],
+                        widths=[1.0 if line.reference else 1.5],
+                    ),
+                    static=True,
+                )
+        if panel.key == "error_deg":
             for joint in self._joints:
-                for li, line in enumerate(panel.lines):
-                    # short legends (the view's title names the quantity and the joint): a compare's
-                    # legend is the variants, one line each
-                    label = (root if len(panel.lines) == 1 else f"{root}: {line.label}") if multi else line.label
-                    rec.log(
-                        series_path(root, panel.key, joint, line.leaf),
-                        rr.SeriesLines(
-                            names=[label],
-                            colors=[line_color(st.index, li)],
-                            widths=[1.0 if line.reference else 1.5],
-                        ),
-                        static=True,
-                    )
-            if panel.key == "error_deg":
-                for joint in self._joints:
-                    rec.log(
-                        series_path(root, panel.key, joint, "events"),
-                        rr.SeriesPoints(
-                            names=[f"{root}: events" if multi else "events"],
-                            colors=[[220, 40, 40, 255]],
-                            markers=["up"],
-                            marker_sizes=[6.0],
-                        ),
-                        static=True,
-                    )
+                rec.log(
+                    series_path(root, panel.key, joint, "events"),
+                    rr.SeriesPoints(
+                        names=[f"{root}: events" if multi else "events"],
+                        colors=[[220, 40, 40, 255]],
+                        markers=["up"],
+                        marker_sizes=[6.0],
+                    ),
+                    static=True,
+                )
 
     def _flush(self, root: str, last: tuple[Record, int, int] | None = None) -> None:
         """Send the pending rows of ``root``, then rows ``start:stop`` of ``last`` (record, start, stop)."""
@@ -546,8 +573,7 @@ class Recorder:
         if not pieces:
             return
         self._last_flush_wall = time.monotonic()
-        names = ("t", "q", "qd", "qdd", "y", "qd_hat", "qdd_hat", "q_des", "r_h", "tau", "theta_hat", "J_hat",
-                 "Fs_hat", "tau_dist")
+        names = ("t", *FIELDS, *(s.name for s in pieces[0][0].signals))
         if len(pieces) == 1:  # views: a whole record sent at once is not copied
             fields = {name: pieces[0][0][name][pieces[0][1]:pieces[0][2]] for name in names}
         else:
@@ -565,7 +591,7 @@ class Recorder:
         ref_idx = _time_column(ref_t)
         dec_fields = {k: v[series_mask] for k, v in fields.items()}
         ref_fields = {k: v[[0, -1]] for k, v in fields.items()}
-        for panel in PANELS:
+        for panel in panels(self._signals.values()):
             for line in panel.lines:
                 if line.reference:
                     vals, idx = line.values(ref_fields, self.true_params), ref_idx
@@ -623,6 +649,7 @@ def write_recording(
         path,
         model,
         roots=list(records),
+        signals=[s for r in records.values() for s in r.signals],
         meta=meta,
         true_params=true_params,
         display_rate=display_rate,
