@@ -36,6 +36,7 @@ COMMANDS = (
     "gains",
     "validate",
     "sweep",  # sweep, sweep-report
+    "leaderboard",
     "linear",
     "estimators",
 )
