@@ -262,8 +262,8 @@ def render() -> str:
         *_table(Scenario, skip=("path", "text")),
         "",
     ]
-    sections = [("simulation", Simulation), ("recording", Recording), ("plant", Plant), ("trajectory", Trajectory), ("encoder", Encoder),
-                ("observer", Observer), ("controller", Controller)]
+    sections = [("simulation", Simulation), ("recording", Recording), ("plant", Plant), ("trajectory", Trajectory),
+                ("encoder", Encoder), ("observer", Observer), ("controller", Controller)]
     for name, model in sections:
         out += [f"## `[{name}]`", "", _doc(model), "", *_table(model), ""]
     out += ["## `[variants.NAME]`", "",

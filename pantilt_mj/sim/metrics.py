@@ -11,8 +11,8 @@ many windows the same within floating-point rounding (``tests/test_long_runs.py`
 Errors are the TRUE tracking errors ``q_d − q`` (MuJoCo's link angle), not
 what the controller saw. Per axis: the paper's Table 1-2 criteria (worst-case
 |e| and RMS e in degrees, RMS τ in N·m) over the whole run and over the last
-full period and the last :data:`LAST_PERIODS` (``last_periods``), RMS e per period (the learning curve), the final adaptive
-estimates against the plant's true J and Fs, the RMS error of every estimate
+full period and the last :data:`LAST_PERIODS` (``last_periods``), RMS e per period (the learning curve),
+the final adaptive estimates against the plant's true J and Fs, the RMS error of every estimate
 against truth, and the fraction of ticks in torque saturation.
 
 Where the torque goes: ``chatter_tau`` is the RMS of the recorded τ with its
@@ -299,7 +299,8 @@ class MetricsStream:
     def window(self) -> dict[str, object]:
         """:func:`window_metrics` from ``t_from``."""
         w = self.from_event
-        return {"t_from": self.t_from, "ticks": int(w.ticks), "axes": {name: w.axis(j) for j, name in enumerate(JOINTS)}}
+        axes = {name: w.axis(j) for j, name in enumerate(JOINTS)}
+        return {"t_from": self.t_from, "ticks": int(w.ticks), "axes": axes}
 
 
 def _last_periods(rows: list[tuple[np.ndarray, np.ndarray, np.ndarray]], j: int) -> dict[str, object]:
