@@ -88,9 +88,11 @@ def build_loop(sc: Scenario, variant: str, seed: int | None = None, duration: fl
         enc_kw = {k: x for k, x in sc.encoder.model_dump(exclude={"side"}).items() if x is not None}
         obs_kw = {k: x for k, x in sc.observer.model_dump().items() if x is not None}
         obs_cfg = ObserverConfig(**obs_kw)
-        law = _controller(sc, cc, bool(v.afb), model, believed, traj, dt, obs_cfg, user_code)
+        enc_cfg = EncoderConfig(**enc_kw)
+        law = _controller(sc, cc, bool(v.afb), model, believed, traj, dt, obs_cfg, user_code, _kind_key(sc, variant),
+                          float(enc_cfg.counts_per_rev))
         seed = sc.simulation.seed if seed is None else seed
-        enc = Encoder(EncoderConfig(**enc_kw), n=2, seed=seed)
+        enc = Encoder(enc_cfg, n=2, seed=seed)
         acc = AccelSensor(AccelSensorConfig(**sc.sensing.config_kwargs()), n=2, dt=dt, seed=seed)
         obs = CascadedHGO(obs_cfg, n=2, dt=dt)
         actions, dist = compile_events(sc.events, plant, enc, ticks, dt, seed, traj.period)
@@ -127,12 +129,22 @@ def nominal_params(sc: Scenario) -> PlantParams:
         raise UserError(msg.replace("plant.", "nominal.", 1) if msg.startswith("plant.") else msg) from None
 
 
+def _kind_key(sc: Scenario, variant: str) -> str:
+    """The scenario key that set ``variant``'s controller kind (named in a user controller's errors)."""
+    own = sc.variants[variant].controller
+    return f"variants.{variant}.controller.kind" if own is not None and "kind" in own.model_fields_set \
+        else "controller.kind"
+
+
 def _controller(sc: Scenario, cc: object, afb: bool, model: object, believed: PlantParams, traj: PaperTrajectory,
-                dt: float, obs_cfg: ObserverConfig, user_code: bool = True) -> "HybridLaw | BaselineLaw | UserLaw":
+                dt: float, obs_cfg: ObserverConfig, user_code: bool = True, kind_key: str = "controller.kind",
+                counts_per_rev: float = 16384.0) -> "HybridLaw | BaselineLaw | UserLaw":
     """The controller ``controller.kind`` names, with its gains (docs/controllers.md, the gain rule).
 
     ``believed``: the nominal model (:func:`nominal_params`); ``model``: the plant's MJCF, read here only for
-    the actuator's torque limits (the loop's saturation, which faults change at run time).
+    the actuator's torque limits (the loop's saturation, which faults change at run time). ``user_code``:
+    import a user's module (else a stand-in); ``kind_key``: where the kind was set, ``counts_per_rev``: the
+    encoder's (both for a user's controller).
     """
     kind = cc.kind
     tau_max = torque_limits(model)
@@ -145,10 +157,12 @@ def _controller(sc: Scenario, cc: object, afb: bool, model: object, believed: Pl
         if kind == "repetitive":  # Dixon et al. 2002: the learning term only, no adaptation, no ë
             afb, kw = False, {**kw, "Upsilon": (0.0,) * 4, "phi0": (0.0,) * 4, "no_afb_feedforward": False}
         return _hybrid(LawConfig(**kw, afb=afb), cc, nominal, traj, dt, period, tau_max)
-    ctx = ControllerContext(n=2, dt=dt, tau_max=tau_max, nominal=nominal, period=period, params=dict(cc.params or {}))
+    ctx = ControllerContext(n=2, dt=dt, tau_max=tau_max, nominal=nominal, period=period, params=dict(cc.params or {}),
+                            counts_per_rev=counts_per_rev)
     if kind not in KINDS:
+        where = sc.file_of(kind_key)  # the module sits beside the file that named it (this one, or one it extends)
         load = load_user_controller if user_code else user_controller_unimported
-        return load(kind, ctx, sc.path.parent.resolve() if sc.path else None)
+        return load(kind, ctx, where.parent.resolve() if where else None, kind_key)
     hyb = LawConfig(**cc.law_kwargs())
     rule = baseline_gains(np.asarray(hyb.Gamma1), np.asarray(hyb.Gamma2), np.asarray(hyb.Lambda),
                           np.asarray(hyb.K1), hyb.kappa, hyb.delta0)
@@ -193,15 +207,17 @@ def undisturbed(sc: Scenario) -> Scenario | None:
 
 
 def run_variant(sc: Scenario, variant: str, seed: int | None = None, duration: float | None = None,
-                on_chunk: Callable[[Record, int, int], None] | None = None, paired: bool = True) -> VariantRun:
+                on_chunk: Callable[[Record, int, int], None] | None = None, paired: bool = True,
+                loop: ClosedLoop | None = None) -> VariantRun:
     """Build and run one variant; KeyboardInterrupt propagates (``loop.result`` holds the partial run).
 
     With torque-disturbance events (and ``paired``), the undisturbed twin (:func:`undisturbed`, same seed,
     variant and duration) is run after it and each axis' metrics gain the ``disturbance`` block
     (:func:`pantilt_mj.sim.metrics.disturbance_metrics`). Ctrl-C during the twin gives the finished run
-    without the block.
+    without the block. ``loop``: one :func:`build_loop` already built for these arguments (a preflight's),
+    run instead of building another, so a user's controller class is built once per run.
     """
-    vr = _run_once(sc, variant, seed, duration, on_chunk)
+    vr = _run_once(sc, variant, seed, duration, on_chunk, loop)
     twin = undisturbed(sc) if paired else None
     if twin is not None:
         try:
@@ -214,8 +230,11 @@ def run_variant(sc: Scenario, variant: str, seed: int | None = None, duration: f
 
 
 def _run_once(sc: Scenario, variant: str, seed: int | None, duration: float | None,
-              on_chunk: Callable[[Record, int, int], None] | None) -> VariantRun:
-    loop = build_loop(sc, variant, seed, duration, on_chunk)
+              on_chunk: Callable[[Record, int, int], None] | None, loop: ClosedLoop | None = None) -> VariantRun:
+    if loop is None:
+        loop = build_loop(sc, variant, seed, duration, on_chunk)
+    else:
+        loop.on_chunk = on_chunk
     seed = sc.simulation.seed if seed is None else seed
     q0 = None if sc.plant.q0 is None else np.asarray(sc.plant.q0)
     t0 = time.perf_counter()
@@ -268,6 +287,7 @@ def finish_variant(sc: Scenario, variant: str, seed: int, loop: ClosedLoop, resu
         "events": event_records(sc),
         # the criteria from the first event on (the whole run without events): what the stress did
         "from_first_event": window_metrics(result.record, min((e.start for e in sc.events), default=0.0)),
+        **({"controller_sources": loop.law.sources} if hasattr(loop.law, "sources") else {}),
         "version": __version__,
         "timing": {"wall_s": wall, "sim_per_wall": (m["t_end"] or 0.0) / wall if wall > 0 else None,
                    "engine": loop.engine},

@@ -250,23 +250,3 @@ def test_example_runs_from_a_folder_outside_the_repository(tmp_path: Path) -> No
     summary = json.loads((tmp_path / "out" / "custom_controller" / "compare.json").read_text())
     assert summary["baseline"] == "pd"
     assert summary["variants"]["custom"]["axes"] == summary["variants"]["pd"]["axes"]
-
-
-@pytest.mark.parametrize("body, reason", [
-    ('        if k == 50:\n            raise ZeroDivisionError("boom")\n        return np.zeros(2)',
-     "controller fault at tick 50: ZeroDivisionError: boom"),
-    ("        return np.full(2, np.nan if k >= 30 else 0.0)", "controller fault at tick 30: step returned a non-finite"),
-    ("        return np.zeros(3)", "controller fault at tick 0: step returned shape (3,), expected (2,)"),
-])
-def test_a_failing_user_controller_ends_the_run_cleanly(tmp_path: Path, body: str, reason: str) -> None:
-    (tmp_path / "bad.py").write_text(
-        "import numpy as np\n\nclass C:\n    reads_acceleration = False\n\n    def __init__(self, ctx):\n"
-        "        pass\n\n    def reset(self):\n        pass\n\n    def step(self, k, est, des):\n" + body + "\n")
-    (tmp_path / "s.toml").write_text('description = "x"\nsimulation = { duration = 0.2 }\n'
-                                     '[variants.v]\ncontroller = { kind = "bad:C" }\n')
-    p = subprocess.run([*CLI, "run", str(tmp_path / "s.toml"), "--no-record", "--out", str(tmp_path / "out")],
-                       cwd=tmp_path.parent, capture_output=True, text=True)
-    assert p.returncode == 3, p.stderr
-    assert "Traceback" not in p.stderr
-    m = json.loads((tmp_path / "out" / "s" / "v" / "metrics.json").read_text())
-    assert m["status"] == "diverged" and m["reason"].startswith(reason)

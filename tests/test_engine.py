@@ -209,7 +209,9 @@ def test_a_kernel_fault_ends_the_run_cleanly_and_alike_on_both_engines(fault, ca
             loop.__post_init__()
         runs[e] = (loop, loop.run())
     (lp, rp), (lc, rc) = runs["python"], runs["compiled"]
-    assert rp.status == rc.status == "diverged" and rp.reason == rc.reason
+    # an exception in the tick kernel is the code's fault: 'failed'; a NaN reaching the plant: the loop's
+    assert rp.status == rc.status == ("failed" if fault == "zero_division" else "diverged")
+    assert rp.reason == rc.reason
     assert lp.record.size == lc.record.size == (121 if fault == "nan_desired" else 120)
     np.testing.assert_array_equal(lp.record.data[: lp.record.size], lc.record.data[: lc.record.size])
     assert not lc.data.ctrl.any() and not lp.data.ctrl.any()

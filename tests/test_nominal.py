@@ -78,7 +78,7 @@ def test_a_users_controller_gets_the_nominal_model_in_its_context(tmp_path: Path
     seen = []
     real = base.load_user_controller
     monkeypatch.setattr("pantilt_mj.runner.load_user_controller",
-                        lambda spec, ctx, search: seen.append(ctx) or real(spec, ctx, search))
+                        lambda spec, ctx, search, key: seen.append(ctx) or real(spec, ctx, search, key))
     sc = _kinds_scenario(tmp_path)
     build_loop(sc, "custom")
     assert seen[0].nominal == read_params(load_model())

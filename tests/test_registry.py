@@ -76,5 +76,6 @@ def test_a_kernel_that_raises_ends_the_run_as_a_controller_fault(toy, tmp_path: 
     loop = build_loop(sc, "bad")
     loop.engine = engine
     res = loop.run()
-    assert res.status == "diverged" and res.reason.startswith("controller fault"), res.reason
+    # an exception in a kernel is the code's fault, not the loop's: 'failed' (issue 20), with the fault named
+    assert res.status == "failed" and res.reason.startswith("controller fault"), res.reason
     assert res.record.size == 30 and np.all(loop.data.ctrl == 0.0)  # tick 30 is void: not recorded

@@ -444,6 +444,7 @@ def axis_loops(sc, variant: str, z_norm: float, delay_ticks: int | None = None) 
     ``simulation.compute_delay_ticks`` where that key exists, else 0.
     """
     from ..plant.dynamics import inertia
+    from ..control.base import KIND_COMPILED, KIND_USER
     from ..control.hybrid import G_GAMMA1, G_GAMMA2, G_K1, G_K2, G_LAMBDA, S_AFB, S_DELTA0, S_DELTA1, S_DESIRED, S_KAPPA
     from ..plant.model import JOINTS
     from ..runner import build_loop
@@ -460,12 +461,20 @@ def axis_loops(sc, variant: str, z_norm: float, delay_ticks: int | None = None) 
     D = inertia(p, q_mean, with_motor=False)
     acc = loop.accel.config
     sensing = dict(acc_source=acc.source, acc_latency=acc.latency_ticks, acc_bandwidth_hz=acc.bandwidth_hz)
-    if getattr(law, "kind", 0) != 0:  # a baseline
+    if getattr(law, "kind", 0) != 0:  # a baseline, or a user's controller (its step linearised numerically)
+        user = law.kind in (KIND_USER, KIND_COMPILED)
+        if user:
+            from .numeric import operating_point, step_gains
+
+            k_num = step_gains(law, *operating_point(q_mean))
         return [AxisLoop(
             name=name, M=float(p.J[j] + D[j, j]), J_motor=float(p.J[j]), D_jj=float(D[j, j]), Fv=float(p.Fv[j]),
             dt=loop.control_dt, Ad=obs.Ad[j].copy(), Bd=obs.Bd[j].copy(), Gamma1=0.0, Gamma2=0.0, Lambda=0.0,
             K1=0.0, K2=0.0, robust_gain=0.0, acc_feedback=False, latency=int(loop.encoder.config.latency_samples),
-            delay=delay_ticks, **sensing, **baseline_feedback(law, j, q_mean)) for j, name in enumerate(JOINTS)]
+            delay=delay_ticks, **sensing,
+            **({"feedback": (float(k_num[j, 0]), float(k_num[j, 1]), 0.0, float(k_num[j, 2])), "dob": None}
+               if user else baseline_feedback(law, j, q_mean)))
+            for j, name in enumerate(JOINTS)]
     g, s = law.gains, law.scal
     robust = s[S_KAPPA] * (s[S_DELTA0] + s[S_DELTA1] * z_norm) ** 2  # eq (21) at ‖Z‖0
     taps, leak, memory_delay = _memory_read(s)
@@ -569,12 +578,7 @@ def report(sc, variant: str, z_norm: float | str = 0.0, J_hat: list[float] | str
         raise UserError(f"--delay-ticks: must be a non-negative integer, got {delay_ticks}")
     if duration is not None and not (math.isfinite(duration) and duration > 0):
         raise UserError(f"--duration: must be positive, got {duration}")
-    from ..control.base import KINDS
-
-    kind = sc.controller_for(variant).kind
-    if kind not in KINDS:
-        raise UserError(f"--variant: the linear analysis is of the built-in kinds; {variant!r} runs a user's "
-                        f"controller {kind!r}")
+    kind = sc.controller_for(variant).kind  # a user's kind (not in KINDS): its step linearised numerically
     if J_hat == "run" and not sc.variants[variant].afb:
         raise UserError(f"--j-hat run: variant {variant!r} has no J^ (afb = false)")
     run: dict[str, object] | None = None

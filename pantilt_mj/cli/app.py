@@ -54,7 +54,7 @@ SCENARIO is a TOML file, or the name of a shipped one (e.g. 'paper', listed
 below). Results go to OUT/<scenario>/ (default OUT: runs). 'pantilt-mj COMMAND -h'
 describes each command.
 Exit codes: 0 ok, 1 a --check expectation failed, 2 bad input (one line, nothing
-written), 3 a run diverged, 4 internal error (a bug), 130 interrupted (partial
+written), 3 a run diverged or failed, 4 internal error (a bug), 130 interrupted (partial
 results in *.partial.* files, previous results untouched)."""
 
 

@@ -2,7 +2,8 @@
 recording and status helpers of run and compare, and the exit codes.
 
 Exit codes: 0 success; 1 ``compare --check`` found an expectation that does not hold; 2 bad input
-(one line on stderr, nothing already written lost); 3 a run diverged; 4 an internal error (a bug:
+(one line on stderr, nothing already written lost); 3 a run diverged or failed (a user's controller
+raised: its traceback in error.txt beside the run's metrics); 4 an internal error (a bug:
 traceback on stderr, nothing already written lost); 130 interrupted (Ctrl-C): partial results in
 ``*.partial.*`` files, the previous results untouched.
 """
@@ -142,13 +143,14 @@ def check_duration(args: argparse.Namespace, sc) -> None:  # noqa: ANN001
                         f"of {sc.path}, got {args.duration:g}")
 
 
-def preflight(sc, variants: Sequence[str], args: argparse.Namespace) -> None:  # noqa: ANN001
-    """Build every variant's closed loop (model, overrides, events) before any output is touched."""
+def preflight(sc, variants: Sequence[str], args: argparse.Namespace) -> dict:  # noqa: ANN001
+    """Build every variant's closed loop (model, overrides, events) before any output is touched; returns
+    the loops of users' controllers, for the run to use (their class is built once per run)."""
     from ..runner import build_loop
 
     check_duration(args, sc)
-    for v in variants:
-        build_loop(sc, v, seed=args.seed, duration=args.duration)
+    loops = {v: build_loop(sc, v, seed=args.seed, duration=args.duration) for v in variants}
+    return {v: lp for v, lp in loops.items() if hasattr(lp.law, "sources")}
 
 
 def check_viewer_flags(args: argparse.Namespace) -> None:
@@ -174,7 +176,15 @@ def check_viewer_flags(args: argparse.Namespace) -> None:
 
 
 def exit_for(status: str) -> int:
-    return EXIT_DIVERGED if status == "diverged" else 0
+    return EXIT_DIVERGED if status in ("diverged", "failed") else 0
+
+
+def error_file(outputs: Outputs, out: Path, vr=None) -> None:  # noqa: ANN001 - a runner.VariantRun
+    """A failed run's traceback goes to ``out/error.txt``; declared (as obsolete) before the run, written after."""
+    if vr is None:
+        outputs.discard(out / "error.txt")
+    elif vr.result.traceback:
+        outputs.write_text(out / "error.txt", vr.result.traceback)
 
 
 def status_line(name: str, variant: str, metrics: dict) -> str:

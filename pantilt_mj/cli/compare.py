@@ -13,8 +13,8 @@ from ..output.files import Outputs
 from ..output.report import (WIDTH, format_attribution, format_disturbance, format_estimates, format_learning_curves, format_robustness,
                              format_tables, robustness_entry, robustness_files)
 from .common import (EXIT_CHECK, EXIT_DIVERGED, EXIT_INTERRUPTED, SCENARIO_HELP, add_command, chain,
-                     declare_recording, engine_override, load, lock, log_run, log_to, out_top, preflight, progress_flag,
-                     recorder, run_flags, status_line, wrote)
+                     declare_recording, engine_override, error_file, load, lock, log_run, log_to, out_top, preflight,
+                     progress_flag, recorder, run_flags, status_line, wrote)
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -122,11 +122,13 @@ def run(args: argparse.Namespace) -> int:
     for sc in scenarios:
         out = outs[sc.name]
         outputs.add(out / "compare.json", *(out / v / "metrics.json" for v in sc.variants))
+        for v in sc.variants:
+            error_file(outputs, out / v)
         declare_recording(outputs, out / "compare.rrd", args.no_record)
     if multi:
         outputs.add(*_robustness_targets(top))
-    for sc in scenarios:  # builds the controllers: a user's module is imported only once the outputs are free
-        preflight(sc, list(sc.variants), args)
+    # builds the controllers: a user's module is imported only once the outputs are free; their loops then run
+    loops = {sc.name: preflight(sc, list(sc.variants), args) for sc in scenarios}
     length = {sc.name: args.duration or sc.simulation.duration for sc in scenarios}
     progress = _Progress(sum(length[sc.name] * len(sc.variants) for sc in scenarios),
                          enabled=not args.no_progress and sys.stderr.isatty())
@@ -142,10 +144,12 @@ def run(args: argparse.Namespace) -> int:
                 try:
                     for v in sc.variants:
                         on_chunk = chain(progress.start(f"{sc.name} [{v}]", dt), log_to(rec, v))
-                        vr = run_variant(sc, v, seed=args.seed, duration=args.duration, on_chunk=on_chunk)
+                        vr = run_variant(sc, v, seed=args.seed, duration=args.duration, on_chunk=on_chunk,
+                                         loop=loops[sc.name].pop(v, None))
                         progress.finish(length[sc.name])
                         runs[v] = vr
                         outputs.write_json(out / v / "metrics.json", vr.metrics)
+                        error_file(outputs, out / v, vr)
                         log_run(rec, v, vr)
                         if not multi or vr.metrics["status"] != "completed":
                             progress.say(status_line(sc.name, v, vr.metrics), err=vr.metrics["status"] != "completed")
@@ -188,7 +192,7 @@ def run(args: argparse.Namespace) -> int:
                 else:
                     progress.close()
                     _print_scenario(sc, summary, runs, out, args.wide)
-                if any(r.metrics["status"] == "diverged" and sc.expect.status_for(n) != "diverged"
+                if any(r.metrics["status"] in ("diverged", "failed") and sc.expect.status_for(n) != r.metrics["status"]
                        for n, r in runs.items()):
                     code = max(code, EXIT_DIVERGED)
                 if args.check:

@@ -7,8 +7,8 @@ import sys
 
 from ..output.files import Outputs
 from .common import (EXIT_INTERRUPTED, SCENARIO_HELP, add_command, check_viewer_flags, declare_recording,
-                     engine_override, exit_for, load, lock, log_run, log_to, out_top, preflight, print_status, recorder,
-                     run_flags, wrote)
+                     engine_override, error_file, exit_for, load, lock, log_run, log_to, out_top, preflight,
+                     print_status, recorder, run_flags, wrote)
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -34,13 +34,15 @@ def run(args: argparse.Namespace) -> int:
     lock(args, out.parent, "run folder")
     outputs = Outputs(force=args.force, root=out_top(args))
     outputs.add(out / "metrics.json")
+    error_file(outputs, out)
     declare_recording(outputs, out / "run.rrd", args.no_record)
-    preflight(sc, [variant], args)  # builds the controller: a user's module is imported only now
+    loops = preflight(sc, [variant], args)  # builds the controller: a user's module is imported only now
     with outputs:
         rec = recorder(args, sc, outputs, out / "run.rrd", ["run"], variant)
         try:
             try:
-                vr = run_variant(sc, variant, seed=args.seed, duration=args.duration, on_chunk=log_to(rec, "run"))
+                vr = run_variant(sc, variant, seed=args.seed, duration=args.duration, on_chunk=log_to(rec, "run"),
+                                 loop=loops.get(variant))
             except KeyboardInterrupt as exc:
                 partial = getattr(exc, "partial", None)  # runner.RunInterrupted: the run up to Ctrl-C
                 if partial is None:
@@ -55,6 +57,7 @@ def run(args: argparse.Namespace) -> int:
                 print("interrupted", file=sys.stderr)
                 return EXIT_INTERRUPTED
             outputs.write_json(out / "metrics.json", vr.metrics)
+            error_file(outputs, out, vr)
             log_run(rec, "run", vr)
             if rec is not None:
                 rec.finish(vr.metrics)

@@ -17,21 +17,18 @@ only), and the textbook baselines of :mod:`pantilt_mj.control.baselines`. Each
 declares whether it reads the acceleration estimate q̂̈ and the signals it records.
 
 A user's controller is ``controller.kind = "package.module:Name"``
-(:class:`UserController`, docs/controllers.md): a class built from a
-:class:`ControllerContext`; its ``step`` is called once per tick from
-Python, between the compiled sensing and actuation halves of the tick, on the
-Python engine. It records the signals its ``signals`` attribute declares (the
-values: ``step`` returns them beside τ). A step that raises, or returns τ of
-the wrong shape or not finite, ends the run ``diverged`` with a one-line reason.
+(:mod:`pantilt_mj.control.user`, docs/controllers.md): a class built from a
+:class:`ControllerContext`, loaded from the scenario's folder by path. A Python
+``step`` is called once per tick from Python on the Python engine; a compiled
+``compiled_step`` (:mod:`pantilt_mj.control.compiled`) runs through a kernel
+entry of its own, like a built-in kind, on either engine. It records the
+signals its ``signals`` attribute declares.
 """
 
 from __future__ import annotations
 
-import importlib
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -40,16 +37,18 @@ from .baselines import (B_GAMMA1, B_JN, B_KA, B_KD, B_KI, B_KP, B_ROWS, B_TQ, B_
                         KIND_AFB, KIND_CT, KIND_DOB, KIND_PD, KIND_PID, baseline_step, nominal_scalars)
 from ..plant.dynamics import PlantParams, inertia
 from ..errors import UserError
+from .compiled import KIND_COMPILED
 from .hybrid import ENTRY as HYBRID_ENTRY, G_TAUMAX, SIGNALS as HYBRID_SIGNALS, TorqueLimited
 from .kind import KernelLaw, KindInfo, Tunable
-from .signals import Signal, signals_from
+from .signals import signals_from
+from .user import (KIND_USER, ControllerContext, TickInputs, UserController, UserLaw, find_user_module,
+                   load_user_controller, user_class, user_controller_unimported)
 
 __all__ = ["KINDS", "KindInfo", "Tunable", "tunables", "register_kind", "KernelLaw", "BaselineLaw", "ControllerContext",
-           "UserController", "load_user_controller", "find_user_module", "user_controller_unimported", "KIND_HYBRID",
-           "KIND_USER", "baseline_gains", "kind_keys"]
+           "UserController", "TickInputs", "UserLaw", "load_user_controller", "find_user_module",
+           "user_controller_unimported", "KIND_HYBRID", "KIND_USER", "KIND_COMPILED", "baseline_gains", "kind_keys"]
 
 KIND_HYBRID = 0
-KIND_USER = -1  # a user's controller: the Python engine calls it between the tick's halves
 
 
 def _decade(key: str, *default: float) -> Tunable:
@@ -203,191 +202,12 @@ class BaselineLaw(TorqueLimited):
         return self.out
 
 
-# -- controllers users bring ---------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class ControllerContext:
-    """What a user's controller is built from.
-
-    n joints; dt the control period (s); tau_max (n,) the actuator limits (N·m, the loop saturates anyway);
-    nominal: the plant model the controller may believe (scaled by ``controller.model_scale``); period: the
-    trajectory's T (s); params: the scenario's ``[controller.params]`` table, as given.
-    """
-
-    n: int
-    dt: float
-    tau_max: np.ndarray
-    nominal: PlantParams
-    period: float
-    params: dict[str, Any]
-
-
-@runtime_checkable
-class UserController(Protocol):
-    """A controller users bring: ``Name(ctx: ControllerContext)``.
-
-    ``reads_acceleration``: whether ``step`` reads q̂̈ (est[2]). ``reset()``: back to the initial state (called
-    at every run's start). ``step(k, est, des)`` → τ, shape (n,), N·m, before saturation; est and des are
-    (3, n) arrays (q, q̇, q̈ estimated; q_d, q̇_d, q̈_d), read-only views valid during the call only. A step may
-    be a numba-compiled function underneath (examples/custom_controller.py).
-
-    Optional ``signals``: what it records, a sequence of (name, unit, meaning) (names: identifiers, not a
-    record field such as ``q`` or ``tau``); its ``step`` then returns ``(τ, values)``, values of shape
-    (len(signals), n), row i the i-th signal. They appear in the record, metrics.json (``signals``),
-    compare.json and the recording under their names.
-    """
-
-    reads_acceleration: bool
-
-    def reset(self) -> None: ...
-
-    def step(self, k: int, est: np.ndarray, des: np.ndarray) -> np.ndarray: ...
-
-
-class UserLaw(TorqueLimited):
-    """A user's controller in the law's layout: the loop calls :meth:`step` between the tick's halves."""
-
-    kind, entry = KIND_USER, 0  # no compiled kernel
-
-    def __init__(self, impl: UserController, n: int, tau_max: np.ndarray, signals: tuple[Signal, ...] = ()) -> None:
-        self.impl, self.n = impl, n
-        self.reads_acceleration = bool(getattr(impl, "reads_acceleration", True))
-        self.signals = signals
-        self.sig = np.full((len(signals), n), np.nan)
-        g = np.zeros((B_ROWS, n))
-        g[G_TAUMAX] = tau_max
-        self.gains = g
-        self.scal = np.zeros(1)
-        self.int_e = np.zeros(n)
-        self.mem = np.zeros((1, n))
-        self.phi = np.full(2 * n, np.nan)
-        self.out = np.zeros((4, n))
-
-    def reset(self) -> None:
-        self.impl.reset()
-
-    def step(self, k: int, est: np.ndarray, des: np.ndarray) -> str:
-        """Fill ``out`` for tick k; returns '' or the one-line reason the controller failed."""
-        try:
-            got = self.impl.step(k, est, des)
-            if self.signals:
-                if not (isinstance(got, tuple) and len(got) == 2):
-                    return f"controller fault at tick {k}: step must return (tau, signal values), it declares signals"
-                got, values = got
-                values = np.asarray(values, dtype=float)
-                if values.shape != self.sig.shape:
-                    return (f"controller fault at tick {k}: step returned signal values of shape {values.shape}, "
-                            f"expected {self.sig.shape}")
-                self.sig[:] = values
-            tau = np.asarray(got, dtype=float)
-        except Exception as exc:  # noqa: BLE001 - a user's bug ends the run, not the process
-            return f"controller fault at tick {k}: {type(exc).__name__}: {exc}".splitlines()[0]
-        if tau.shape != (self.n,):
-            return f"controller fault at tick {k}: step returned shape {tau.shape}, expected ({self.n},)"
-        if not np.all(np.isfinite(tau)):
-            return f"controller fault at tick {k}: step returned a non-finite torque {tau.tolist()}"
-        lim = self.gains[G_TAUMAX]
-        self.out[0] = des[0] - est[0]
-        self.out[1] = des[1] - est[1]
-        self.out[2] = np.clip(tau, -lim, lim)
-        self.out[3] = tau
-        return ""
-
-
 def tunables(kind: str, search: Path | None = None) -> tuple[Tunable, ...]:
     """The keys ``pantilt-mj tune`` may set for ``kind``: a built-in kind's declaration, or a user's class
     attribute ``tunable`` (its keys then name ``[controller.params]`` entries, returned as ``params.KEY``)."""
     if kind in KINDS:
         return KINDS[kind].tunable
-    declared = getattr(_user_class(kind, search), "tunable", ())
+    declared = getattr(user_class(kind, search)[0], "tunable", ())
     if not all(isinstance(t, Tunable) for t in declared):
         raise UserError(f"controller.kind: {kind}.tunable must be a tuple of pantilt_mj.control.Tunable")
     return tuple(Tunable(f"params.{t.key}", t.low, t.high) for t in declared)
-
-
-class _NotImported:
-    """A stand-in for a user's controller that was found but not imported (``validate`` without ``--import``):
-    zero torque, so everything else of the loop can be built and checked."""
-
-    reads_acceleration = False
-
-    def __init__(self, n: int) -> None:
-        self.n = n
-
-    def reset(self) -> None:
-        pass
-
-    def step(self, k: int, est: np.ndarray, des: np.ndarray) -> np.ndarray:
-        return np.zeros(self.n)
-
-
-def find_user_module(spec: str, search: Path | None) -> Path:
-    """The file that ``"package.module:Name"`` would import, found without importing (running) anything.
-
-    Looks in ``search`` (the scenario's folder) first, then on ``sys.path``, the way the import system's
-    path finder does; a package's ``__init__.py`` is located, not run. One-line UserError when not found."""
-    from importlib.machinery import PathFinder
-
-    mod_name, _, cls_name = spec.partition(":")
-    if not mod_name or not cls_name.isidentifier() or not all(p.isidentifier() for p in mod_name.split(".")):
-        raise UserError(f"controller.kind: a user controller is 'package.module:Name', got {spec!r}")
-    locations: list[str] | None = ([str(search)] if search is not None else []) + [p for p in sys.path if p]
-    found = None
-    for part in mod_name.split("."):
-        found = PathFinder.find_spec(part, locations) if locations is not None else None
-        if found is None:
-            break
-        locations = list(found.submodule_search_locations or []) or None
-    if found is None:
-        if mod_name in sys.builtin_module_names:
-            raise UserError(f"controller.kind: {mod_name!r} is a built-in module, not a controller's file")
-        where = f" (looked in {search} and the installed packages)" if search else ""
-        raise UserError(f"controller.kind: no module {mod_name!r}{where}; nothing was imported")
-    origin = found.origin or next(iter(found.submodule_search_locations or []), "")
-    return Path(origin)
-
-
-def _user_class(spec: str, search: Path | None) -> type:
-    """The class ``"package.module:Name"`` names; ``search``: a folder tried first (the scenario's)."""
-    mod_name, _, cls_name = spec.partition(":")
-    if not mod_name or not cls_name.isidentifier():
-        raise UserError(f"controller.kind: a user controller is 'package.module:Name', got {spec!r}")
-    added = search is not None and str(search) not in sys.path
-    if added:
-        sys.path.insert(0, str(search))
-    try:
-        module = importlib.import_module(mod_name)
-    except ImportError as exc:
-        where = f" (looked in {search} and the installed packages)" if search else ""
-        raise UserError(f"controller.kind: cannot import {mod_name!r}{where}: {exc}") from None
-    except Exception as exc:  # noqa: BLE001 - the user's module fails while importing: its reason, one line
-        raise UserError(f"controller.kind: importing {mod_name!r} failed: {type(exc).__name__}: {exc}") from None
-    finally:
-        if added:
-            sys.path.remove(str(search))
-    cls = getattr(module, cls_name, None)
-    if cls is None:
-        raise UserError(f"controller.kind: module {mod_name!r} has no {cls_name!r}")
-    return cls
-
-
-def load_user_controller(spec: str, ctx: ControllerContext, search: Path | None) -> UserLaw:
-    """``"package.module:Name"`` → the built controller; ``search``: a folder tried first (the scenario's)."""
-    cls = _user_class(spec, search)
-    try:
-        impl = cls(ctx)
-    except UserError:
-        raise
-    except Exception as exc:  # noqa: BLE001 - the user's constructor: its reason, one line
-        raise UserError(f"controller.kind: {spec} could not be built: {type(exc).__name__}: {exc}") from None
-    if not isinstance(impl, UserController):
-        raise UserError(f"controller.kind: {spec} must have reads_acceleration, reset() and step(k, est, des)")
-    signals = signals_from(getattr(impl, "signals", ()), ("t",), f"controller.kind: {spec}.signals")
-    return UserLaw(impl, ctx.n, ctx.tau_max, signals)
-
-
-def user_controller_unimported(spec: str, ctx: ControllerContext, search: Path | None) -> UserLaw:
-    """``spec`` located (:func:`find_user_module`) but not imported: a zero-torque stand-in in its place."""
-    find_user_module(spec, search)
-    return UserLaw(_NotImported(ctx.n), ctx.n, ctx.tau_max)

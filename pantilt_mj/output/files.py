@@ -253,6 +253,8 @@ class Outputs:
     def stage(self, target: Path) -> Path:
         """The temporary path to write ``target`` to (its folder is created); write there, then commit."""
         target = Path(target)
+        if target in self._discards:  # declared obsolete, written after all (a run's error.txt)
+            self._discards.remove(target)
         if target not in self._targets:
             self.add(target)
         if target in self._staged:

@@ -12,7 +12,6 @@ from __future__ import annotations
 import difflib
 import math
 import re
-import tomllib
 import types
 import typing
 from pathlib import Path
@@ -25,6 +24,7 @@ from ..errors import ScenarioError, UserError
 from ..names import NAME_RULE, name_problem, shown
 from ..sensing.encoder import EncoderConfig
 from ..sensing.observer import ObserverConfig
+from .extends import origin_of, read_table
 from ..sim.events import EVENT_KINDS, Event, timeline_problem
 
 __all__ = ["Scenario", "load_scenario", "scenario_from_dict", "Variant", "Check", "format_default"]
@@ -316,7 +316,7 @@ class Check(_Section):
 class Expect(_Section):
     """What ``compare --check`` asserts, measured honestly on this plant."""
 
-    status: Literal["completed", "diverged"] | dict[str, Literal["completed", "diverged"]] = Field(
+    status: Literal["completed", "diverged", "failed"] | dict[str, Literal["completed", "diverged", "failed"]] = Field(
         "completed", description="every variant's expected status, or a table by variant name (unlisted: 'completed')")
     checks: list[Check] = Field(default_factory=list, description="[[expect.checks]]: bounds on compare.json values")
 
@@ -394,6 +394,8 @@ class Scenario(_Section):
 
     path: Path | None = Field(None, exclude=True, description="(set by the loader)")
     text: str = Field("", exclude=True, description="(set by the loader)")
+    origins: dict[str, Path] = Field(default_factory=dict, exclude=True, description="(set by the loader)")
+    raw: dict = Field(default_factory=dict, exclude=True, description="(set by the loader)")
 
     @field_validator("name")
     @classmethod
@@ -417,6 +419,10 @@ class Scenario(_Section):
             return None
         base = self.path.parent if self.path else Path.cwd()
         return (base / self.plant.model).resolve()
+
+    def file_of(self, key: str) -> Path | None:
+        """The file that set the dotted ``key`` (this file, or one it extends); None without a file."""
+        return origin_of(self.origins, key, self.path) if self.path else None
 
     def nominal_model_path(self) -> Path | None:
         """The MJCF the controller's model is read from: ``nominal.model``, else ``plant.model``'s."""
@@ -580,51 +586,35 @@ def _problem(same: list[dict]) -> str:
     return f"{loc}: {msg}, got {got!r}"
 
 
-def _toml_error(msg: str, text: str) -> str:
-    """tomllib's message as ``line N, column M: reason (the line's text)``."""
-    m = re.search(r"\s*\(at line (\d+), column (\d+)\)$", msg) or re.search(r"\s*\(at end of document\)$", msg)
-    if m is None:
-        return f"TOML syntax error: {msg}"
-    reason = msg[:m.start()]
-    dup = re.match(r"Cannot declare \((.*)\) twice", reason)
-    if dup:
-        table = ".".join(p.strip().strip("'\"") for p in dup.group(1).split(",") if p.strip())
-        reason = f"table [{table}] declared twice (or set before as a key)"
-    if not m.groups():
-        return f"TOML syntax error at the end of the file: {reason}"
-    line, col = int(m.group(1)), int(m.group(2))
-    lines = text.splitlines()
-    shown = lines[line - 1].strip() if 0 < line <= len(lines) else ""
-    return f"line {line}, column {col}: TOML syntax error: {reason}" + (f" in {shown!r}" if shown else "")
-
-
 def load_scenario(path: str | Path) -> Scenario:
-    """Read and validate a scenario file, including its plant overrides."""
+    """Read and validate a scenario file, including its plant overrides and what it extends
+    (:mod:`pantilt_mj.scenario.extends`)."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ScenarioError(f"{path}: scenario file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError(f"{path}: cannot read: {exc}") from None
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: {_toml_error(str(exc), text)}") from None
-    if not raw:
-        raise ScenarioError(f"{path}: empty scenario (no keys); to run the defaults say so, e.g. "
-                            "description = \"the paper's experiment\"")
-    return scenario_from_dict(raw, path, text)
+    table = read_table(path)
+    return scenario_from_dict(table.raw, path, table.text, table.origins)
 
 
-def scenario_from_dict(raw: dict, path: Path, text: str = "") -> Scenario:
-    """Validate a scenario's TOML table as if read from ``path`` (relative paths resolve beside it)."""
+def scenario_from_dict(raw: dict, path: Path, text: str = "", origins: dict[str, Path] | None = None) -> Scenario:
+    """Validate a scenario's TOML table as if read from ``path`` (relative paths resolve beside it);
+    ``origins``: dotted key → the file that set it (an extending file's, :func:`read_table`), named in errors."""
+    origins = origins or {}
+    try:
+        return _validated(raw, path, text, origins)
+    except ScenarioError as exc:
+        body = str(exc).removeprefix(f"{path}: ")
+        f = origin_of(origins, body.partition(": ")[0], path)
+        if f == path:
+            raise
+        raise ScenarioError(f"{f}: {body}", *exc.args[1:]) from None
+
+
+def _validated(raw: dict, path: Path, text: str, origins: dict[str, Path]) -> Scenario:
     try:
         sc = Scenario(**raw)
     except ValidationError as exc:
         problems = [f"{path}: {m}" for m in _problems(exc)]
         raise ScenarioError(problems[0], problems) from None
-    sc.path, sc.text = path, text
+    sc.path, sc.text, sc.origins, sc.raw = path, text, origins, raw
     if not sc.name:
         problem = name_problem(path.stem)
         if problem:
@@ -656,6 +646,7 @@ def scenario_from_dict(raw: dict, path: Path, text: str = "") -> Scenario:
         for where, table in ((f"variants.{name}.controller", own), ("controller", sc.controller)):
             if table is not None and (table is own or own is None or "kind" not in own.model_fields_set):
                 _kind_problem(path, where, cc.kind, table)
+    _unread_problem(path, sc)
     mp = sc.model_path()
     if mp is not None and not mp.is_file():
         raise ScenarioError(f"{path}: plant.model: file not found, got {sc.plant.model!r}")
@@ -673,6 +664,19 @@ def _kind_problem(path: Path, where: str, kind: str, table: Controller) -> None:
     if extra:
         raise ScenarioError(f"{path}: {where}.{extra[0]}: not a key of controller kind {kind!r} "
                             f"(it reads: {', '.join(sorted(kind_keys(kind)))})")
+
+
+def _unread_problem(path: Path, sc: Scenario) -> None:
+    """A ``[controller]`` key that no variant's kind reads (every variant sets a kind of its own that does not
+    read it): ScenarioError naming it."""
+    from ..control.base import kind_keys
+
+    kinds = sorted({sc.controller_for(n).kind for n in sc.variants})
+    read = set().union(*(kind_keys(k) for k in kinds))
+    extra = sorted(sc.controller.model_fields_set - read - {"kind"})
+    if extra:
+        raise ScenarioError(f"{path}: controller.{extra[0]}: not a key of any variant's controller kind "
+                            f"({', '.join(repr(k) for k in kinds)})")
 
 
 def wrap(path: Path | None, exc: UserError) -> ScenarioError:

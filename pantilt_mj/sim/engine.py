@@ -39,7 +39,8 @@ code of the kernel, as in the Python engine: ticking stops, ``ctrl`` is zeroed,
 and the run ends ``diverged`` with the reason. An exception inside the kernel
 (e.g. a division by zero; numba prints it on stderr as unraisable) leaves the
 status ``STATUS_FAULT`` and the joints' ``ctrl`` zero: that tick is void, the
-run ends ``diverged``, the process goes on; the Python engine does the same.
+run ends ``failed`` (the code's fault, not the loop's), the process goes on; the Python engine does the
+same.
 
 **Adding a tick argument.** An array argument of ``_tick``: one line in
 :meth:`pantilt_mj.sim.loop.ClosedLoop.tick_arrays`, one line in the ``_tick``

@@ -25,6 +25,7 @@ acceleration is computed), i.e. one physics step old.
 from __future__ import annotations
 
 import sys
+import traceback
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
@@ -63,12 +64,15 @@ class Action:
 
 @dataclass
 class RunResult:
-    """What a run produced. ``status``: completed, diverged or interrupted."""
+    """What a run produced. ``status``: completed, diverged (the loop: a bound, a non-finite value), failed
+    (the controller's code: an exception, a wrong shape) or interrupted; ``traceback``: a failed run's
+    traceback ('' otherwise)."""
 
     record: Record
     status: str
     t_end: float
     reason: str = ""
+    traceback: str = ""
 
 
 class installed_control:
@@ -185,7 +189,7 @@ class ClosedLoop:
             raise UserError(f"controller.kind: signal name {taken[0]!r} is taken by a record field")
         self.record = Record(n=self.n, capacity=self.ticks, signals=self.law.signals)
         self._work = np.zeros((4 + self.compute_delay_ticks, self.n))
-        self._est = np.zeros((3, self.n))
+        self._est = np.zeros((5, self.n))  # q̂, q̂̇, q̂̈, the encoder's counts and angle (tick._sense)
         self._cargs = np.zeros(ARGS_LEN, dtype=np.int64)  # the kernel's argument block (control.kernel.pack)
         self._actions = sorted(self.actions, key=lambda a: a.tick)
 
@@ -230,6 +234,7 @@ class ClosedLoop:
             status = STATUS_FAULT
         if status == STATUS_FAULT:  # that tick is void: not recorded, ctrl zero (as the compiled engine)
             self._stop, self._reason = k, REASONS[STATUS_FAULT]
+            self._traceback = traceback.format_exc()
             d.ctrl[:] = 0.0
             return
         self._k = k + 1
@@ -254,11 +259,13 @@ class ClosedLoop:
         des.flags.writeable = False  # a view: the loop's desired array itself stays writable
         est.flags.writeable = False
         try:
-            reason = self.law.step(k, est, des)
+            reason, failed = self.law.step(k, est, des)
         finally:
             est.flags.writeable = True
         if reason:
             self._stop, self._reason = k, reason
+            if failed:
+                self._traceback = self.law.traceback or reason + "\n"
             d.ctrl[:] = 0.0
             return -1
         return _actuate(k, self.control_dt, d.qpos, d.qvel, d.qacc, d.ctrl, d.qfrc_applied, dadr, uadr, des, dist,
@@ -290,6 +297,7 @@ class ClosedLoop:
         self._k, self._ai, self._t_next = 0, pre, -0.5 * m.opt.timestep
         self._stop = self.ticks
         self._reason = ""
+        self._traceback = ""
 
     def _warning(self) -> str:
         bad = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS,
@@ -339,8 +347,9 @@ class ClosedLoop:
             self.result = RunResult(self.record, "interrupted", self._t_end(), "interrupted by the user")
             raise
         if self._reason:
-            status = "diverged"
-        self.result = RunResult(self.record, status, self._t_end(), self._reason)
+            # a fault in the tick kernel (an exception) or in a user's step is the code's, not the loop's
+            status = "failed" if self._traceback or self._reason == REASONS[STATUS_FAULT] else "diverged"
+        self.result = RunResult(self.record, status, self._t_end(), self._reason, self._traceback)
         return self.result
 
     def _t_end(self) -> float:

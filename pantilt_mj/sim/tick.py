@@ -19,7 +19,7 @@ import numpy as np
 from ..control.kernel import run_kernel
 from ..control.hybrid import G_TAUMAX
 from ..sensing.accel import accel_read
-from ..sensing.encoder import encoder_read
+from ..sensing.encoder import ENC_CPR, encoder_read
 from ..sensing.observer import chgo_step
 from .record import FIELD_INDEX, FIELDS
 
@@ -55,7 +55,8 @@ def _sense(k: int, qpos: np.ndarray, qadr: np.ndarray, eadr: np.ndarray, noise: 
            enc_params: np.ndarray, enc_buf: np.ndarray, enc_head: np.ndarray, Ad: np.ndarray, Bd: np.ndarray,
            obs_x: np.ndarray, work: np.ndarray, est: np.ndarray) -> None:
     """The tick's first half: link angles q (work[0]), the encoder's angles (work[2]) → encoder y (work[1])
-    → CHGO estimates ``est`` (3, n)."""
+    → CHGO estimates ``est`` rows 0-2 (q̂, q̂̇, q̂̈); rows 3-4: the encoder reading in counts and as an
+    angle (rad), what a user's controller is told (:mod:`pantilt_mj.control.user`)."""
     q = work[0]
     y = work[1]
     qe = work[2]
@@ -64,6 +65,9 @@ def _sense(k: int, qpos: np.ndarray, qadr: np.ndarray, eadr: np.ndarray, noise: 
         qe[j] = qpos[eadr[j]]
     encoder_read(qe, enc_params, noise[k], enc_buf, enc_head, y)
     chgo_step(Ad, Bd, obs_x, y, est)
+    for j in range(y.shape[0]):
+        est[3, j] = round(y[j] * enc_params[ENC_CPR] / (2.0 * math.pi))  # y = count · 2π / cpr
+        est[4, j] = y[j]
 
 
 @numba.njit(cache=True)

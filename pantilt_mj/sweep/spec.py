@@ -51,6 +51,7 @@ from pydantic import BaseModel, ConfigDict, Field, StrictInt, ValidationError, m
 
 from ..errors import ScenarioError, UserError
 from ..plant.model import JOINTS, load_model, read_params
+from ..scenario.extends import read_table
 from ..scenario.schema import Scenario, _format, scenario_from_dict, wrap
 
 __all__ = ["Axis", "SweepFile", "Point", "Sweep", "load_sweep", "MAX_RUNS", "grid_size", "PERTURBED",
@@ -223,6 +224,7 @@ class Sweep:
     variants: list[str]
     points: list[Point]
     columns: dict[str, str]  # axis column → "float64" | "int64" | "bool" | "string" (JSON text for lists)
+    user_modules: dict[str, str] = field(default_factory=dict)  # resolved path → sha256 of users' controller code
 
     @property
     def sweep_sha256(self) -> str:
@@ -386,15 +388,11 @@ def load_sweep(path: str | Path, yes: bool = False) -> Sweep:
         raise UserError(f"{path}: {_format(exc)}") from None
 
     base_path = (path.parent / spec.base).resolve()
-    try:
-        base_text = base_path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError):
-        raise _fail(path, "base", f"cannot read the base scenario, got {spec.base!r}") from None
-    try:
-        base_raw = tomllib.loads(base_text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{base_path}: TOML syntax error: {exc}") from None
-    base = scenario_from_dict(copy.deepcopy(base_raw), base_path, base_text)
+    if not base_path.is_file():
+        raise _fail(path, "base", f"cannot read the base scenario, got {spec.base!r}")
+    table = read_table(base_path)  # with what it extends merged in; its text covers those files too
+    base_raw, base_text = table.raw, table.text
+    base = scenario_from_dict(copy.deepcopy(base_raw), base_path, base_text, table.origins)
 
     variants = spec.variants or list(base.variants)
     for v in variants:
@@ -458,7 +456,7 @@ def _where(values: dict[str, object]) -> str:
 def _point_scenario(sweep: Sweep, p: Point) -> Scenario:
     """The validated scenario of point ``p``; a one-line UserError naming the point."""
     try:
-        return scenario_from_dict(sweep.scenario_table(p), sweep.base_path, sweep.base_text)
+        return scenario_from_dict(sweep.scenario_table(p), sweep.base_path, sweep.base_text, sweep.base.origins)
     except ScenarioError as exc:
         msg = str(exc).removeprefix(f"{sweep.base_path}: ")
         raise _fail(sweep.path, f"point {p.point} ({_where(p.values)})", msg) from None
@@ -492,8 +490,9 @@ def _check_builds(sweep: Sweep, points: list[Point]) -> None:
     for p in points:
         sc = _point_scenario(sweep, p)
         for v in sweep.variants:
-            try:  # a user's controller module is located, imported only when a worker runs the point
-                build_loop(sc, v, duration=2.0 / sc.simulation.control_rate, user_code=False)
+            try:  # a user's controller module is located and hashed, imported only when a worker runs the point
+                loop = build_loop(sc, v, duration=2.0 / sc.simulation.control_rate, user_code=False)
+                sweep.user_modules.update(getattr(loop.law, "sources", {}))  # what users' controllers load
             except UserError as exc:
                 msg = str(exc).removeprefix(f"{sweep.base_path}: ")
                 raise _fail(sweep.path, f"point {p.point} ({_where(p.values)}) [{v}]", msg) from None

@@ -2,7 +2,8 @@
 
 Layout of ``DIR/``::
 
-    manifest.json   sweep and base-scenario hashes, package version, git commit, schema, progress
+    manifest.json   sweep and base-scenario hashes, package version, git commit and source hash, the
+                    hashes of users' controller modules, schema, progress
     points.json     the expanded points (point id, seed, axis values, drawn plant values, and the dotted
                     scenario keys each sets), written first
     rows/part-*.parquet   result rows, one small file per batch, each written to a hidden temporary
@@ -19,6 +20,7 @@ deletes the old store before the new one is complete: the new sweep runs in
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import shutil
@@ -41,7 +43,7 @@ from ..output.report import write_json
 from .spec import Sweep, perturbation_columns
 
 __all__ = ["METRICS", "row_schema", "Store", "open_store", "read_rows", "scan_rows", "Scan", "read_manifest",
-           "git_commit"]
+           "git_commit", "package_sha256"]
 
 # Per-axis scalar columns ``<axis>_<name>`` taken from a run's metrics.
 METRICS = ("worst_e_deg", "rms_e_deg", "rms_tau", "chatter_tau", "last_period_rms_e_deg",
@@ -75,6 +77,17 @@ def git_commit() -> str:
     except (OSError, subprocess.SubprocessError):
         return "unknown"
     return out.stdout.strip() if out.returncode == 0 and out.stdout.strip() else "unknown"
+
+
+def package_sha256() -> str:
+    """sha256 over the package's own Python sources (relative path and bytes of each, sorted): which code ran,
+    also where no git commit is known (an installed package)."""
+    pkg = Path(__file__).resolve().parent.parent
+    h = hashlib.sha256()
+    for f in sorted(p for p in pkg.rglob("*.py") if "__pycache__" not in p.parts):
+        h.update(f.relative_to(pkg).as_posix().encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()
 
 
 def read_manifest(root: Path) -> dict:
@@ -291,7 +304,8 @@ def _new_manifest(sweep: Sweep) -> dict:
     return {
         "sweep_file": str(sweep.path), "sweep_sha256": sweep.sweep_sha256,
         "base_file": str(sweep.base_path), "base_sha256": sweep.base_sha256,
-        "version": __version__, "git_commit": git_commit(),
+        "version": __version__, "git_commit": git_commit(), "package_sha256": package_sha256(),
+        "user_modules": sweep.user_modules,
         "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "description": sweep.spec.description,
         "variants": sweep.variants, "baseline": sweep.spec.baseline,
@@ -318,6 +332,12 @@ def _check_same(root: Path, manifest: dict, sweep: Sweep, allow_version_change: 
                         f"(sha256 {sweep.sweep_sha256[:12]}, the store has {str(manifest.get('sweep_sha256'))[:12]})")
     if manifest.get("base_sha256") != sweep.base_sha256:
         raise UserError(f"{root}: --resume: the base scenario {sweep.base_path} changed since the sweep started")
+    then, now = manifest.get("user_modules", {}), sweep.user_modules
+    for path in sorted(set(then) | set(now)):
+        if then.get(path) != now.get(path):
+            what = "is new" if path not in then else "is gone" if path not in now else "changed"
+            raise UserError(f"{root}: --resume: the controller module {path} {what} since the sweep started "
+                            "(resuming would mix two versions of it; --force starts the sweep afresh)")
 
 
 def _points_table(sweep: Sweep) -> list[dict]:
