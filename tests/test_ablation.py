@@ -86,6 +86,7 @@ def test_metrics_have_the_torque_figures(compared):
     assert s["variants"]["afb"]["chatter_cutoff_hz"] == 3.0
 
 
+@pytest.mark.slow
 def test_plot_writes_a_png_from_compare_json(compared, tmp_path, capsys):
     out, real = compared
     assert main(["plot", str(out / "compare.json"), str(tmp_path / "short.png")]) == 2  # 1 s: no full period

@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from marks import slow_but_the_first
 
 from pantilt_mj.cli.app import main
 
@@ -92,8 +93,8 @@ def test_enough_flag_cases():
     assert len(CASES) >= 25
 
 
-@pytest.mark.parametrize("argv", [["run", PAPER, "--seed", "-1", "--force"], ["compare", PAPER, "--duration", "x"],
-                                  ["validate", "nope"]])
+@pytest.mark.parametrize("argv", slow_but_the_first([["run", PAPER, "--seed", "-1", "--force"],
+                                                       ["compare", PAPER, "--duration", "x"], ["validate", "nope"]]))
 def test_no_traceback_from_the_console_script(argv, tmp_path):
     p = subprocess.run([sys.executable, "-m", "pantilt_mj.cli", *argv], capture_output=True, text=True,
                        cwd=tmp_path, timeout=120)

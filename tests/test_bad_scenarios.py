@@ -166,6 +166,7 @@ def test_compare_validates_every_file_before_running_any(tmp_path, capsys):
     assert not (tmp_path / "out" / "good").exists()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name, text, needle", [CASES[i] for i in (0, 24, 31, 42)], ids=lambda x: str(x)[:20])
 def test_no_traceback_from_a_subprocess(name, text, needle, tmp_path):
     f = tmp_path / f"{name}.toml"

@@ -13,6 +13,7 @@ ROOT = Path(__file__).resolve().parent.parent
 PAPER = str(ROOT / "scenarios" / "paper.toml")
 
 
+@pytest.mark.slow
 def test_paper_compare_check_holds(tmp_path, capsys):
     """CI's AFB vs no-AFB gate: every [expect] of paper.toml, measured honestly, must hold."""
     code = main(["compare", PAPER, "--out", str(tmp_path), "--check"])
@@ -85,6 +86,7 @@ def test_bad_input_is_one_line_exit_2(argv, needle, capsys, tmp_path):
     assert needle in err and err.count("\n") == 1, err
 
 
+@pytest.mark.slow
 def test_no_traceback_from_the_console_script(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text("[controller]\nLambda = [40.0, -12.0]\n")

@@ -8,6 +8,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 from test_recording import properties, series, verify
 
 from pantilt_mj.cli.app import main
@@ -71,6 +72,7 @@ def test_diverged_run_keeps_a_valid_recording(tmp_path, capsys):
     assert len(v) == m["ticks"]
 
 
+@pytest.mark.slow
 def test_ctrl_c_leaves_valid_partial_files_and_exits_130(tmp_path):
     """Ctrl-C: the run so far goes to run.partial.rrd and metrics.partial.json; nothing blocks the next run."""
     out = tmp_path / "o"

@@ -236,6 +236,7 @@ def test_a_key_of_another_kind_is_a_one_line_error(tmp_path: Path) -> None:
         _scenario(tmp_path, '[compare]\nbaseline = "nope"\n')
 
 
+@pytest.mark.slow
 def test_example_runs_from_a_folder_outside_the_repository(tmp_path: Path) -> None:
     """The example copied with its .py elsewhere runs with `compare` from another working directory; the user's
     PD is the built-in pd to the bit (same gains, same arithmetic)."""
@@ -252,6 +253,7 @@ def test_example_runs_from_a_folder_outside_the_repository(tmp_path: Path) -> No
     assert summary["variants"]["custom"]["axes"] == summary["variants"]["pd"]["axes"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("body, reason", [
     ('        if k == 50:\n            raise ZeroDivisionError("boom")\n        return np.zeros(2)',
      "controller fault at tick 50: ZeroDivisionError: boom"),

@@ -27,11 +27,13 @@ def test_every_marker_has_a_command_and_every_command_a_marker(capsys):
     assert set(build.markers(ROOT)) == set(build.BLOCKS)
 
 
+@pytest.mark.slow
 def test_the_light_blocks_match_their_commands(capsys):
     code = build.main(["--check", "--light"])
     assert code == 0, capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_an_edited_figure_fails_the_check(tmp_path, capsys):
     root = _copy_docs(tmp_path)
     name = "plant"  # the quickest light block

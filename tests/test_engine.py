@@ -6,6 +6,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pytest
+from marks import slow_but_the_first
 
 from pantilt_mj.sim import engine
 from pantilt_mj.sensing.encoder import ENC_CPR
@@ -15,6 +16,7 @@ from pantilt_mj.scenario.schema import Scenario, load_scenario
 
 LIBRARY = sorted((Path(__file__).resolve().parent.parent / "scenarios").glob("*.toml"))
 ENGINES = ("python", "compiled")
+PAPER_FIRST = sorted(LIBRARY, key=lambda p: p.stem != "paper")  # paper in the fast subset
 
 
 def early_events(sc: Scenario, duration: float, first: float = 0.3) -> Scenario:
@@ -52,7 +54,7 @@ def same(a, b) -> None:
     assert ma == mb
 
 
-@pytest.mark.parametrize("path", LIBRARY, ids=lambda p: p.stem)
+@pytest.mark.parametrize("path", slow_but_the_first(PAPER_FIRST), ids=lambda p: p.stem)
 def test_both_engines_give_the_same_record_on_every_library_scenario(path):
     sc = early_events(load_scenario(path), 1.2)
     for v in sc.variants:
@@ -67,6 +69,7 @@ def test_the_event_shift_crosses_event_ticks():
     assert len([a for a in loop.actions if a.tick >= 0]) >= 4  # every event of the file lands in the run
 
 
+@pytest.mark.slow
 def test_full_paper_scenario_same_on_both_engines():
     sc = load_scenario(next(p for p in LIBRARY if p.stem == "paper"))
     summaries = {}

@@ -206,6 +206,7 @@ def test_a_stale_lock_is_taken_over_with_a_note(tmp_path, capsys):
     assert (out / "paper" / "afb" / "metrics.json").is_file() and not (out / "paper" / ".pantilt.lock").exists()
 
 
+@pytest.mark.slow
 def test_two_concurrent_runs_on_one_out_the_second_is_exit_2(tmp_path, capsys):
     out = tmp_path / "out"
     first = subprocess.Popen([sys.executable, "-m", "pantilt_mj.cli", "run", str(PAPER), "--out", str(out),
@@ -453,6 +454,7 @@ def test_a_sweep_spec_that_would_lie_is_refused(body, needle, tmp_path, capsys):
     assert needle in _one_line(capsys) and not (tmp_path / "store").exists()
 
 
+@pytest.mark.slow
 def test_validating_a_large_grid_is_linear_in_the_axes(tmp_path, monkeypatch):
     from pantilt_mj.sweep import spec as spec_mod
 

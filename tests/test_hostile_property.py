@@ -66,6 +66,7 @@ def _toml(doc: dict) -> str:
     return "".join(f"{json.dumps(k)} = {_toml_value(v)}\n" for k, v in doc.items())
 
 
+@pytest.mark.slow
 @SETTINGS
 @given(doc=scenario_docs)
 def test_validate_of_any_scenario_document_is_ok_or_one_line(doc, tmp_path, capsys):

@@ -152,6 +152,7 @@ def test_frozen_J_below_critical_is_smooth_and_above_oscillates(paper, loops, ax
     assert chatter[1.2] > needed, chatter
 
 
+@pytest.mark.slow
 def test_memory_amplifies_the_band_where_the_learning_gain_exceeds_one(paper, loops):
     """Ĵ frozen well below critical (0.36 of J + D_jj on pan, where the printed law ends): the loop is
     stable, yet the pan chatter grows period after period with the learning term, at no more than the
@@ -170,6 +171,7 @@ def test_memory_amplifies_the_band_where_the_learning_gain_exceeds_one(paper, lo
     assert growth["off"] < 1.02, growth
 
 
+@pytest.mark.slow
 def test_predicted_chatter_frequency_matches_the_printed_law_run(paper):
     """Least-damped pole at the run's final Ĵ and RMS ‖Z‖ against the peak of the pan torque spectrum
     above CHATTER_HZ over the run's second half."""
@@ -184,6 +186,7 @@ def test_predicted_chatter_frequency_matches_the_printed_law_run(paper):
     assert abs(predicted - measured) < 0.15 * measured, (predicted, measured)
 
 
+@pytest.mark.slow
 def test_cli_json_names_and_png(tmp_path, capsys):
     assert main(["linear", PAPER, "--json", "--out", str(tmp_path)]) == 0
     out = json.loads(capsys.readouterr().out)
@@ -202,6 +205,7 @@ def test_cli_json_names_and_png(tmp_path, capsys):
     assert json.loads(capsys.readouterr().out)["axes"]["pan"]["J_crit_fraction"] is None
 
 
+@pytest.mark.slow
 def test_cli_evaluates_at_a_run(tmp_path, capsys):
     argv = ["linear", PAPER, "--j-hat", "run", "--z-norm", "run", "--duration", "2", "--json", "--out", str(tmp_path)]
     assert main(argv) == 0
@@ -250,6 +254,7 @@ def test_existing_png_is_kept_without_force(tmp_path, capsys):
     assert png.read_bytes() == b"keep"
 
 
+@pytest.mark.slow
 def test_every_built_in_kind_has_a_linear_report_with_the_hybrid_laws_names(tmp_path, capsys):
     """`linear --variant pd --json` exits 0 with the hybrid law's JSON names; every built-in kind of
     baselines.toml reports, and the baselines' default gains are the law's linear feedback (K1 included)."""

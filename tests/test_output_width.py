@@ -36,6 +36,7 @@ def test_the_baselines_compare_fits_100_columns(tmp_path, capsys):
     assert "None" not in out
 
 
+@pytest.mark.slow
 def test_the_library_compare_fits_100_columns(tmp_path, capsys):
     out = _compare(["paper", "unstable_gains", "encoder_dropout", "ablation", "--check", "--duration", "0.3"],
                    tmp_path, capsys)

@@ -140,6 +140,7 @@ def _wait_for(pattern_dir: Path, pattern: str, p: subprocess.Popen, min_size: in
     raise AssertionError(f"no {pattern} in {pattern_dir}")
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(os.name != "posix", reason="signals")
 def test_kill_9_changes_nothing_and_blocks_nothing(old_run, tmp_path):
     out = _copy(old_run, tmp_path / "o")
@@ -157,6 +158,7 @@ def test_kill_9_changes_nothing_and_blocks_nothing(old_run, tmp_path):
     assert sorted(f.name for f in (out / "paper" / "afb").iterdir()) == ["metrics.json", "run.rrd"]  # cleaned
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(os.name != "posix", reason="signals")
 def test_an_interrupted_compare_keeps_the_old_results_and_blocks_no_rerun(old_compare, tmp_path):
     out = _copy(old_compare, tmp_path / "o")
@@ -182,6 +184,7 @@ def _limited(nbytes: int):  # noqa: ANN202
     return limit
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(os.name != "posix", reason="ulimit -f")
 @pytest.mark.parametrize("limit, flags", [(700_000, []), (1_000, []), (1_000, ["--no-record"])],
                          ids=["recording", "recording-early", "metrics-json"])
@@ -198,6 +201,7 @@ def test_a_full_disk_is_one_line_exit_2_and_loses_nothing(limit, flags, old_run,
     assert snapshot(out) == before
 
 
+@pytest.mark.slow
 def test_every_output_is_mode_0644(tmp_path, capsys):
     old = os.umask(0o022)
     try:

@@ -387,6 +387,7 @@ def _png(path: Path) -> np.ndarray:
         return np.asarray(im.convert("RGB"), dtype=np.int16)
 
 
+@pytest.mark.slow
 def test_headless_viewer_screenshot_shows_the_blueprint(tmp_path: Path, model: mujoco.MjModel) -> None:
     record = synthetic_record(10.0)
     rrd = write_recording(tmp_path / "run.rrd", model, {"run": record}, meta=META, true_params=TRUE)

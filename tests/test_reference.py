@@ -60,6 +60,7 @@ def test_reversal_through_zero_without_sticking() -> None:
     assert run.qd[-1, 0] < 0
 
 
+@pytest.mark.slow
 def test_plant_check_shipped_model_meets_the_goal_on_a_short_run() -> None:
     from pantilt_mj.analysis.plantcheck import SETTINGS, plant_check
     from pantilt_mj.scenario.schema import load_scenario
@@ -77,6 +78,7 @@ def test_plant_check_shipped_model_meets_the_goal_on_a_short_run() -> None:
     assert 0 < abs(creep["shipped"]) < abs(creep["mujoco_default"])
 
 
+@pytest.mark.slow
 def test_plant_check_cli_json_and_refusals(capsys) -> None:
     import json
 

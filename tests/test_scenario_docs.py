@@ -28,6 +28,7 @@ def test_committed_readme_is_the_generators_output():
     assert committed == render(), "regenerate: python -m pantilt_mj.scenario.docs > scenarios/README.md"
 
 
+@pytest.mark.slow
 def test_module_entry_point_prints_the_same():
     p = subprocess.run([sys.executable, "-m", "pantilt_mj.scenario.docs"], capture_output=True, text=True, cwd=ROOT)
     assert p.returncode == 0 and p.stdout == render()

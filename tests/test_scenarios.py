@@ -31,6 +31,7 @@ def test_library_is_complete():
             "compliance", "backlash", "actuator_lag", "torque_ripple"} <= names
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("path", LIBRARY, ids=[p.stem for p in LIBRARY])
 def test_scenario_expectations_hold(path, tmp_path, capsys):
     code = main(["compare", str(path), "--check", "--out", str(tmp_path), "--force", "--no-record"])
@@ -143,6 +144,7 @@ def test_ctrl_c_in_run_writes_the_partial_metrics(tmp_path, capsys, monkeypatch)
     assert not (tmp_path / "friction_drift" / "afb" / "metrics.json").exists()
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(os.name != "posix", reason="SIGINT to a child process")
 def test_sigint_to_a_compare_subprocess(tmp_path):
     out = tmp_path / "out"

@@ -19,6 +19,7 @@ def test_fit_sine_recovers_amplitude_and_phase():
     assert abs(H) == pytest.approx(0.3, rel=1e-9) and np.angle(H) == pytest.approx(0.7, rel=1e-9)
 
 
+@pytest.mark.slow
 def test_pd_measured_agrees_with_linear_within_25_percent(tmp_path, capsys):
     assert main(["sensitivity", "sine_disturbance", "--variant", "pd", "--freqs", "2,6,20", "--duration", "3",
                  "--json", "--out", str(tmp_path)]) == 0

@@ -46,6 +46,7 @@ def _write(tmp_path: Path, module: str, body: str) -> Path:
     return p
 
 
+@pytest.mark.slow
 def test_a_user_controllers_two_signals_reach_metrics_compare_and_the_recording(tmp_path: Path) -> None:
     p = _write(tmp_path, TWO_SIGNALS, '[variants.mine]\ncontroller = { kind = "two:PD" }\n'
                                       '[variants.pd]\ncontroller = { kind = "pd" }\n[compare]\nbaseline = "pd"\n')
@@ -92,6 +93,7 @@ def test_a_record_reads_a_missing_signal_as_nan_by_get_only() -> None:
         rec["theta_hat"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("decl, why", [
     ('(("tau", "N·m", "clash"),)', "signal name 'tau' is taken by a record field"),
     ('(("a b", "N·m", "x"),)', "signal name 'a b' must be an identifier"),

@@ -130,6 +130,7 @@ def test_bad_sweep_files_are_one_line_exit_2(tmp_path: Path, capsys: pytest.Capt
     assert not out.exists()  # nothing runs, nothing is written
 
 
+@pytest.mark.slow
 def test_bad_base_and_flags(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     sw = _write(tmp_path / "s.toml", 'base = "nope.toml"\n')
     assert main(["sweep", str(sw)]) == 2
@@ -236,6 +237,7 @@ def _wait(cond, timeout: float, what: str) -> None:  # noqa: ANN001
         time.sleep(0.05)
 
 
+@pytest.mark.slow
 def test_local_cluster_killed_worker_ctrl_c_and_resume(tmp_path: Path) -> None:
     """A real LocalCluster with 2 worker processes: one worker is killed (its task reruns elsewhere), the
     sweep is interrupted with SIGINT (exit 130, finished rows kept), and --resume completes it with every

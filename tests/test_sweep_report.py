@@ -40,6 +40,7 @@ def _store(tmp_path: Path, diverged: tuple[int, int, str] | None = None) -> Path
     return store.close()
 
 
+@pytest.mark.slow
 def test_any_pair_verdicts_holm_and_report_md(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     out = _store(tmp_path)
     assert main(["sweep-report", str(out), "--pair", "afb_desired:afb"]) == 0
@@ -71,6 +72,7 @@ def test_any_pair_verdicts_holm_and_report_md(tmp_path: Path, capsys: pytest.Cap
     assert rep["axis_labels"]["observer.eps1"] == "observer.eps1 (s)"
 
 
+@pytest.mark.slow
 def test_a_diverged_run_is_left_out_and_shown(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     out = _store(tmp_path, diverged=(3, 5, "afb"))  # point 3: eps1 = 0.005, eps2 = 0.03
     assert main(["sweep-report", str(out)]) == 0

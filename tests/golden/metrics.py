@@ -34,13 +34,16 @@ def _flatten(prefix: str, obj: object, out: dict[str, object]) -> None:
         out[prefix] = _number(obj)
 
 
-def library_metrics(duration: float | None, engines: tuple[str, ...] = ("compiled", "python")) -> dict:
-    """``{scenario: {engine: {variant: {flat metric: value}}}}`` for every shipped scenario."""
+def library_metrics(duration: float | None, engines: tuple[str, ...] = ("compiled", "python"),
+                    scenarios: tuple[str, ...] | None = None) -> dict:
+    """``{scenario: {engine: {variant: {flat metric: value}}}}`` for every shipped scenario (or those named)."""
     from pantilt_mj.runner import run_variant
     from pantilt_mj.scenario.schema import load_scenario
 
     out: dict[str, dict] = {}
     for path in sorted((ROOT / "scenarios").glob("*.toml")):
+        if scenarios is not None and path.stem not in scenarios:
+            continue
         sc = load_scenario(path)
         per_engine: dict[str, dict] = {}
         for engine in engines:
