@@ -44,21 +44,28 @@ def test_the_readme_has_its_commands_in_order():
     assert "--out runs/library" in cmds[1]  # the robustness line does not collide with the quickstart's runs/paper
 
 
+def run_like_a_user(cmd: str, cwd: Path) -> None:
+    """Run one command line in ``cwd`` with this Python's bin folder first on PATH (the activated venv);
+    it must exit 0 without a traceback, except ``view`` and ``screenshot``, which may exit 2 on a machine
+    without a display or a graphics adapter as long as they say so (and what to install)."""
+    env = {**os.environ, "PATH": f"{BIN}{os.pathsep}{os.environ.get('PATH', '')}"}
+    p = subprocess.run(cmd, shell=True, cwd=cwd, capture_output=True, text=True, env=env, timeout=900)
+    if " view " in cmd and p.returncode == 2:
+        assert "no display" in p.stderr, p.stderr  # a headless box: one line, as the README says
+        return
+    if " screenshot " in cmd and p.returncode == 2:
+        assert "mesa-vulkan-drivers" in p.stderr, p.stderr  # no graphics adapter: says what to install
+        return
+    assert p.returncode == 0, f"{cmd}\n{p.stdout[-2000:]}\n{p.stderr[-2000:]}"
+    assert "Traceback" not in p.stderr
+
+
 @pytest.mark.slow
 def test_the_readmes_commands_work_in_the_order_written(tmp_path):
     shutil.copytree(ROOT / "scenarios", tmp_path / "scenarios")
     (tmp_path / "docs").mkdir()
-    env = {**os.environ, "PATH": f"{BIN}{os.pathsep}{os.environ.get('PATH', '')}"}
     for cmd in readme_commands():
-        p = subprocess.run(cmd, shell=True, cwd=tmp_path, capture_output=True, text=True, env=env, timeout=900)
-        if " view " in cmd and p.returncode == 2:
-            assert "no display" in p.stderr, p.stderr  # a headless box: one line, as the README says
-            continue
-        if " screenshot " in cmd and p.returncode == 2:
-            assert "mesa-vulkan-drivers" in p.stderr, p.stderr  # no graphics adapter: says what to install
-            continue
-        assert p.returncode == 0, f"{cmd}\n{p.stdout[-2000:]}\n{p.stderr[-2000:]}"
-        assert "Traceback" not in p.stderr
+        run_like_a_user(cmd, tmp_path)
     assert (tmp_path / "runs" / "paper" / "compare.json").is_file()
     assert (tmp_path / "runs" / "library" / "robustness.csv").is_file()
     assert (tmp_path / "runs" / "single" / "paper" / "afb_desired" / "run.rrd").is_file()
