@@ -475,3 +475,80 @@ def test_workers_above_the_cores_warn_and_are_capped(capsys):
     assert _capped_workers(cores) == cores and not capsys.readouterr().err
     assert _capped_workers(1000 * cores) == WORKERS_PER_CORE * cores
     assert "warning: --workers" in capsys.readouterr().err
+
+
+# -- 7. one line, never a traceback ------------------------------------------------------------------------
+
+_SERIES = {"rms_e_deg_per_period": [1.0, 0.5], "rms_tau_per_period": [0.1, 0.1]}
+
+
+def _compare_json(pan: object = _SERIES, name: str = "afb") -> str:
+    return json.dumps({"scenario": "paper", "variants": {name: {"label": "x", "axes": {"pan": pan, "tilt": _SERIES}}}})
+
+
+def _with(key: str, raw: str) -> str:
+    """A compare.json whose pan ``key`` is the JSON text ``raw`` (NaN, Infinity, integers no float holds)."""
+    other = next(k for k in _SERIES if k != key)
+    return _compare_json("@").replace('"@"', f'{{"{key}": {raw}, "{other}": [1.0]}}')
+
+
+@pytest.mark.parametrize("text, needle", [
+    ("{", "cannot read compare.json: Expecting property name"),
+    (b"\xff\xfe{}", "cannot read compare.json: 'utf-8' codec can't decode"),
+    ("[" * 100_000 + "]" * 100_000, "cannot read compare.json: nested too deeply"),
+    ("", "cannot read compare.json: Expecting value"),
+    ("[]", "no variants in this compare.json"),
+    ("null", "no variants in this compare.json"),
+    ('"compare"', "no variants in this compare.json"),
+    ("{}", "no variants in this compare.json"),
+    ('{"variants": []}', "no variants in this compare.json"),
+    ('{"variants": {}}', "no variants in this compare.json"),
+    ('{"variants": {"afb": 3}}', "variant 'afb': axes.pan: missing or not a table"),
+    ('{"variants": {"afb": {"label": "x"}}}', "variant 'afb': axes.pan: missing or not a table"),
+    ('{"variants": {"afb": {"axes": [1, 2]}}}', "variant 'afb': axes.pan: missing or not a table"),
+    ('{"variants": {"afb": {"axes": {"pan": {}}}}}', "variant 'afb': axes.pan.rms_e_deg_per_period: not a list"),
+    (_compare_json(pan="pan"), "variant 'afb': axes.pan: missing or not a table"),
+    (_compare_json(pan={"rms_e_deg_per_period": [1.0]}), "variant 'afb' has no rms_tau_per_period (made by an older"),
+    (_with("rms_e_deg_per_period", '"1, 2"'), "axes.pan.rms_e_deg_per_period: not a list of numbers from 0 to 1e+100"),
+    (_with("rms_e_deg_per_period", "[NaN]"), "axes.pan.rms_e_deg_per_period: not a list of numbers"),
+    (_with("rms_e_deg_per_period", "[Infinity]"), "axes.pan.rms_e_deg_per_period: not a list of numbers"),
+    (_with("rms_e_deg_per_period", "[1e400]"), "axes.pan.rms_e_deg_per_period: not a list of numbers"),
+    (_with("rms_e_deg_per_period", "[1" + "0" * 400 + "]"), "axes.pan.rms_e_deg_per_period: not a list of numbers"),
+    (_with("rms_e_deg_per_period", "[1e308, 1e-308]"), "axes.pan.rms_e_deg_per_period: not a list of numbers"),
+    (_with("rms_e_deg_per_period", "[-1.0]"), "axes.pan.rms_e_deg_per_period: not a list of numbers"),
+    (_with("rms_tau_per_period", '["0.1"]'), "axes.pan.rms_tau_per_period: not a list of numbers"),
+    (_with("rms_tau_per_period", "[true]"), "axes.pan.rms_tau_per_period: not a list of numbers"),
+    (_with("rms_tau_per_period", "[[0.1]]"), "axes.pan.rms_tau_per_period: not a list of numbers"),
+    (_with("rms_tau_per_period", "[null]"), "axes.pan.rms_tau_per_period: not a list of numbers"),
+    (_with("rms_tau_per_period", "[1e200, 0.0]"), "axes.pan.rms_tau_per_period: not a list of numbers"),
+    (_compare_json(name="a\nb", pan=None), "variant 'a\\nb': axes.pan: missing or not a table"),
+    (_compare_json(name="v" * 5000, pan=None), "variant 'vvvv"),
+    (_compare_json(pan={"rms_e_deg_per_period": [], "rms_tau_per_period": []}).replace(
+        json.dumps(_SERIES), json.dumps({k: [] for k in _SERIES})), "no full period in these runs, nothing to plot"),
+], ids=["not_json", "not_utf8", "nested_too_deep", "empty_file", "array", "null", "string", "no_variants_key",
+    "variants_a_list", "variants_empty", "variant_a_number", "variant_without_axes", "axes_a_list",
+    "axis_without_series", "axis_a_string", "no_tau_series", "series_a_string", "nan", "infinity", "float_overflow",
+    "integer_no_float_holds", "beyond_matplotlib_ticks", "negative_rms", "number_as_string", "bool", "nested_list",
+    "null_value", "tau_beyond_the_bound", "name_with_newline", "name_5000_chars", "no_full_period"])
+def test_plot_of_a_malformed_compare_json_is_one_line(text, needle, tmp_path, capsys):
+    cj = tmp_path / "compare.json"
+    cj.write_bytes(text if isinstance(text, bytes) else text.encode())
+    png = tmp_path / "curves.png"
+    assert main(["plot", str(cj), str(png)]) == 2
+    err = _one_line(capsys)
+    assert needle in err and len(err) < 400, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["compare.json"]  # no PNG, no staged file
+
+
+def test_plot_of_a_variant_it_lacks_names_the_variants_on_one_line(tmp_path, capsys):
+    cj = tmp_path / "compare.json"
+    cj.write_text(_compare_json(name="a\nb"))
+    assert main(["plot", str(cj), str(tmp_path / "c.png"), "--variants", "nope\nx"]) == 2
+    assert "--variants: 'nope\\nx' is not in" in _one_line(capsys)
+
+
+def test_plot_of_a_well_formed_compare_json_draws(tmp_path, capsys):  # the cases above fail for their one flaw
+    cj = tmp_path / "compare.json"
+    cj.write_text(_compare_json())
+    assert main(["plot", str(cj), str(tmp_path / "c.png")]) == 0
+    assert (tmp_path / "c.png").read_bytes().startswith(b"\x89PNG") and not capsys.readouterr().err

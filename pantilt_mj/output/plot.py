@@ -8,11 +8,11 @@ variant, one line each, the error on a log scale. The numbers are the
 from __future__ import annotations
 
 import json
-import math
 from collections.abc import Sequence
 from pathlib import Path
 
 from ..errors import UserError
+from ..names import shown
 
 __all__ = ["learning_curves"]
 
@@ -24,9 +24,19 @@ def _load(path: Path) -> dict:
         raise UserError(f"{path}: compare.json not found") from None
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise UserError(f"{path}: cannot read compare.json: {exc}") from None
+    except RecursionError:
+        raise UserError(f"{path}: cannot read compare.json: nested too deeply") from None
 
 
 _KEYS = ("rms_e_deg_per_period", "rms_tau_per_period")
+# An RMS is at least 0; above this matplotlib's tick arithmetic overflows (1e308 ends in a ValueError), and no
+# run's RMS comes near it (a diverged run stops first).
+_MAX_VALUE = 1e100
+
+
+def _value(x: object) -> bool:
+    """A number from 0 to _MAX_VALUE (compared exactly: an integer too large for a float is refused, not an error)."""
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and 0 <= x <= _MAX_VALUE
 
 
 def _curves(path: Path, name: str, run: object) -> dict[str, tuple[list[float], list[float]]]:
@@ -36,15 +46,15 @@ def _curves(path: Path, name: str, run: object) -> dict[str, tuple[list[float], 
     for ax in ("pan", "tilt"):
         a = run.get("axes", {}).get(ax) if isinstance(run, dict) and isinstance(run.get("axes"), dict) else None
         if not isinstance(a, dict):
-            raise UserError(f"{path}: variants.{name[:40]}.axes.{ax}: missing or not a table")
+            raise UserError(f"{path}: variant {shown(name)}: axes.{ax}: missing or not a table")
         series = []
         for key in _KEYS:
             y = a.get(key)
             if key == "rms_tau_per_period" and y is None:
-                raise UserError(f"{path}: variant {name[:40]!r} has no rms_tau_per_period (made by an older version)")
-            if not (isinstance(y, list) and all(isinstance(x, (int, float)) and not isinstance(x, bool)
-                                                and math.isfinite(x) for x in y)):
-                raise UserError(f"{path}: variants.{name[:40]}.axes.{ax}.{key}: not a list of finite numbers")
+                raise UserError(f"{path}: variant {shown(name)} has no rms_tau_per_period (made by an older version)")
+            if not (isinstance(y, list) and all(_value(x) for x in y)):
+                raise UserError(f"{path}: variant {shown(name)}: axes.{ax}.{key}: not a list of numbers from 0 to "
+                                f"{_MAX_VALUE:g}")
             series.append([float(x) for x in y])
         out[ax] = (series[0], series[1])
     return out
@@ -60,7 +70,7 @@ def learning_curves(compare_json: Path, png: Path, variants: Sequence[str] | Non
     names = list(variants) if variants else list(runs)
     for n in names:
         if n not in runs:
-            raise UserError(f"--variants: {n[:40]!r} is not in {compare_json} (has {', '.join(runs)[:200]})")
+            raise UserError(f"--variants: {shown(n)} is not in {compare_json} (has {shown(', '.join(runs), 200)})")
     curves = {n: _curves(compare_json, n, runs[n]) for n in names}
     if not any(curves[n][ax][0] for n in names for ax in ("pan", "tilt")):
         raise UserError(f"{compare_json}: no full period in these runs, nothing to plot")
