@@ -61,6 +61,9 @@ CASES = [
     (["plot", "{file}", "{out}/" + "n" * 300 + ".png"], "cannot"),
     (["run", PAPER, "--out", "{out}/" + "n" * 300], "File name too long"),
     (["run", PAPER, "--out", "{out}/" + "d/" * 2100], "too long"),
+    (["sweep", SEEDS, "--scheduler-timeout", "1"], "--scheduler-timeout: only with --scheduler"),
+    (["sweep", SEEDS, "--scheduler", "tcp://127.0.0.1:1", "--scheduler-timeout", "0"],
+     "--scheduler-timeout: must be a positive number of seconds"),
 
 ]
 

@@ -552,3 +552,60 @@ def test_plot_of_a_well_formed_compare_json_draws(tmp_path, capsys):  # the case
     cj.write_text(_compare_json())
     assert main(["plot", str(cj), str(tmp_path / "c.png")]) == 0
     assert (tmp_path / "c.png").read_bytes().startswith(b"\x89PNG") and not capsys.readouterr().err
+
+
+class _Http:
+    """An HTTP server on a free loopback port (it speaks HTTP, not Dask), counting the connections it gets."""
+
+    def __enter__(self) -> int:
+        import threading
+        from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+
+        self.connections = 0
+        outer = self
+
+        class Handler(BaseHTTPRequestHandler):
+            def handle(self) -> None:
+                outer.connections += 1
+                super().handle()
+
+            def log_message(self, *a: object) -> None:
+                pass
+        self.server = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+        self.server.daemon_threads = True
+        threading.Thread(target=self.server.serve_forever, daemon=True).start()
+        return self.server.server_address[1]
+
+    def __exit__(self, *exc: object) -> None:
+        self.server.shutdown()
+        self.server.server_close()
+
+
+class _Silent:
+    """A loopback port held by a socket that does not listen: a connection to it is refused."""
+
+    def __enter__(self) -> int:
+        self.sock = socket.socket()
+        self.sock.bind(("127.0.0.1", 0))
+        return self.sock.getsockname()[1]
+
+    def __exit__(self, *exc: object) -> None:
+        self.sock.close()
+
+
+@pytest.mark.parametrize("server", [_Http, _Silent])
+@pytest.mark.parametrize("command", ["sweep", "tune"])
+def test_a_scheduler_address_where_no_dask_scheduler_answers_gives_up_in_one_line(server, command, tmp_path, capsys):
+    sw = tmp_path / "s.toml"
+    sw.write_text(f'base = "{PAPER}"\nvariants = ["afb", "no_afb"]\nseeds = 1\n')
+    out = tmp_path / "out"
+    argv = [str(sw)] if command == "sweep" else [str(PAPER), "--variant", "pd", "--trials", "1"]
+    there = server()
+    with there as port:
+        address = f"tcp://127.0.0.1:{port}"
+        assert main([command, *argv, "--scheduler", address, "--scheduler-timeout", "0.5", "--out", str(out),
+                     "--no-progress"]) == 2
+    err = _one_line(capsys)
+    assert f"--scheduler: cannot connect to {address}: no Dask scheduler answered within 0.5 s" in err
+    assert server is _Silent or there.connections >= 1  # the HTTP server was reached, and did not hold us
+    assert not out.exists()  # no empty store, no study

@@ -139,7 +139,8 @@ def test_bad_base_and_flags(tmp_path: Path, capsys: pytest.CaptureFixture) -> No
     assert main(["sweep", str(_sweep(tmp_path, "")), "--workers", "2", "--scheduler", "tcp://127.0.0.1:1"]) == 2
     assert "--workers: not with --scheduler" in capsys.readouterr().err
     out = tmp_path / "out"
-    assert main(["sweep", str(_sweep(tmp_path, "")), "--scheduler", "tcp://127.0.0.1:1", "--out", str(out)]) == 2
+    assert main(["sweep", str(_sweep(tmp_path, "")), "--scheduler", "tcp://127.0.0.1:1", "--scheduler-timeout", "1",
+                 "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "--scheduler: cannot connect to tcp://127.0.0.1:1" in err
     assert not out.exists()  # no empty store left behind

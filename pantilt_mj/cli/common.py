@@ -20,6 +20,7 @@ from ..errors import UserError
 from ..names import shown
 from ..output.files import Outputs
 from ..output.lock import Lock
+from ..sweep import SCHEDULER_TIMEOUT_S
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..scenario.schema import Scenario
@@ -85,6 +86,23 @@ MAX_PIXELS = 8192  # a screenshot's side
 PIXELS = flag_type(int_at_least(1, MAX_PIXELS), f"a whole number of pixels from 1 to {MAX_PIXELS}")
 MAX_DELAY_TICKS = 1000  # as simulation.compute_delay_ticks allows
 DELAY_TICKS = flag_type(int_at_least(0, MAX_DELAY_TICKS), f"a non-negative integer up to {MAX_DELAY_TICKS}")
+
+
+def scheduler_flags(s: argparse.ArgumentParser) -> None:
+    """--scheduler and --scheduler-timeout (sweep, tune)."""
+    s.add_argument("--scheduler", metavar="ADDRESS", help="submit to a running Dask scheduler, tcp://HOST:PORT")
+    s.add_argument("--scheduler-timeout", type=SECONDS, metavar="S",
+                   help="give up when the --scheduler has not answered after S seconds "
+                        f"(default {SCHEDULER_TIMEOUT_S:g})")
+
+
+def scheduler_timeout(args: argparse.Namespace) -> float:
+    """--scheduler-timeout, or its default; a one-line error without --scheduler."""
+    if args.scheduler_timeout is None:
+        return SCHEDULER_TIMEOUT_S
+    if not args.scheduler:
+        raise UserError("--scheduler-timeout: only with --scheduler")
+    return args.scheduler_timeout
 
 
 def progress_flag(s: argparse.ArgumentParser) -> None:

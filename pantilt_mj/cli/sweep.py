@@ -9,7 +9,8 @@ from pathlib import Path
 
 from ..errors import UserError
 from ..names import check_name, shown
-from .common import EXIT_INTERRUPTED, POSITIVE_INT, add_command, flag_type, lock, progress_flag
+from .common import (EXIT_INTERRUPTED, POSITIVE_INT, add_command, flag_type, lock, progress_flag, scheduler_flags,
+                     scheduler_timeout)
 
 
 def _pair(text: str) -> tuple[str, str]:
@@ -34,7 +35,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     s.add_argument("--out", metavar="DIR", help="store folder (default runs/sweeps/<sweep file stem>)")
     s.add_argument("--workers", type=POSITIVE_INT, metavar="N",
                    help="local worker processes, one run each at a time (default: one per core)")
-    s.add_argument("--scheduler", metavar="ADDRESS", help="submit to a running Dask scheduler, tcp://HOST:PORT")
+    scheduler_flags(s)
     s.add_argument("--dashboard", action="store_true",
                    help="serve the local cluster's Dask dashboard on a loopback port (printed; off by default)")
     s.add_argument("--resume", action="store_true", help="run only the rows the store is missing")
@@ -100,6 +101,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if (args.repair or args.allow_version_change) and not args.resume:
         raise UserError(f"--{'repair' if args.repair else 'allow-version-change'}: only with --resume")
     _check_scheduler(args.scheduler)
+    timeout = scheduler_timeout(args)
     args.workers = _capped_workers(args.workers)
     sweep = load_sweep(resolve_sweep(args.sweep), yes=args.yes)  # every axis value validated before anything runs
     out = Path(args.out) if args.out else Path("runs") / "sweeps" / check_name(Path(args.sweep).stem, "the sweep "
@@ -111,7 +113,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
                        allow_version_change=args.allow_version_change)
     try:
         execute(sweep, store, workers=args.workers, scheduler=args.scheduler, progress=not args.no_progress,
-                dashboard=args.dashboard)
+                dashboard=args.dashboard, scheduler_timeout=timeout)
     except UserError:
         store.discard_if_empty()  # e.g. no scheduler at --scheduler: leave no empty store behind
         raise

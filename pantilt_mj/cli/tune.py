@@ -9,7 +9,7 @@ from pathlib import Path
 
 from ..errors import UserError
 from .common import (EXIT_INTERRUPTED, POSITIVE_INT, SECONDS, SEED, add_command, flag_type, float_where, load,
-                     progress_flag)
+                     progress_flag, scheduler_flags, scheduler_timeout)
 
 __all__ = ["add_parser", "run"]
 
@@ -57,7 +57,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                    help="chatter_tau budget per axis, N·m above 3 Hz (default: 0.25 × the torque budget)")
     s.add_argument("--workers", type=POSITIVE_INT, metavar="W",
                    help="local worker processes, one trial each at a time (default: one per core)")
-    s.add_argument("--scheduler", metavar="ADDRESS", help="submit to a running Dask scheduler, tcp://HOST:PORT")
+    scheduler_flags(s)
     s.add_argument("--out", metavar="DIR", help="study folder (default runs/tune/<scenario>_<variant>)")
     s.add_argument("--resume", action="store_true", help="add trials to the study in DIR up to --trials")
     progress_flag(s)
@@ -86,6 +86,7 @@ def run(args: argparse.Namespace) -> int:
 
     if args.workers is not None and args.scheduler:
         raise UserError("--workers: not with --scheduler (the running cluster has its own workers)")
+    timeout = scheduler_timeout(args)
     scenarios = [_with_variant(load(a), args.variant) for a in args.scenario]
     for sc in scenarios:
         if args.duration is not None and args.duration * sc.simulation.control_rate < 1:
@@ -97,7 +98,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         summary = tune(tset, out, args.trials, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
                        sampler=args.sampler, seed=args.seed, torque_budget=args.torque_budget,
-                       chatter_budget=args.chatter_budget, progress=not args.no_progress)
+                       chatter_budget=args.chatter_budget, progress=not args.no_progress, scheduler_timeout=timeout)
     except KeyboardInterrupt:
         print(f"interrupted: the finished trials are kept in {out / 'study.db'} (--resume continues)",
               file=sys.stderr)

@@ -40,6 +40,7 @@ from pathlib import Path
 
 from ..errors import DiskFull, UserError, no_room
 from ..plant.model import JOINTS
+from . import SCHEDULER_TIMEOUT_S
 from .spec import Sweep
 from .store import METRICS, Store
 
@@ -147,10 +148,36 @@ def _main_thread() -> bool:
     return threading.current_thread() is threading.main_thread()
 
 
-class _Cluster:
-    """A Dask client: on a new LocalCluster (``workers`` processes), or on the scheduler at ``address``."""
+def _handshake(address: str, timeout: float) -> None:
+    """A one-line UserError unless a Dask scheduler at ``address`` answers Dask's handshake within ``timeout`` s.
 
-    def __init__(self, workers: int | None, address: str | None, dashboard: bool = False) -> None:
+    distributed's Client bounds its attempts to connect by its timeout, but then waits for the handshake's
+    answer without one: a server that accepts the connection and does not speak Dask (an HTTP server on that
+    port) would hold it for ever. Here the whole exchange has the deadline."""
+    import asyncio
+
+    from distributed.comm import connect
+    from distributed.security import Security
+
+    async def exchange() -> None:  # Dask retries a refused connection: its own limit is past the deadline here
+        comm = await connect(address, timeout=2 * timeout, **Security().get_connection_args("client"))
+        await comm.close()
+
+    try:
+        asyncio.run(asyncio.wait_for(exchange(), timeout))
+    except TimeoutError:
+        raise UserError(f"--scheduler: cannot connect to {address}: no Dask scheduler answered within {timeout:g} s "
+                        "(--scheduler-timeout)") from None
+    except Exception as exc:  # noqa: BLE001 - whatever the peer sent, it is not a Dask scheduler's answer
+        raise UserError(f"--scheduler: cannot connect to {address}: {_one_line(exc)}") from None
+
+
+class _Cluster:
+    """A Dask client: on a new LocalCluster (``workers`` processes), or on the scheduler at ``address`` (which
+    must answer within ``timeout`` s)."""
+
+    def __init__(self, workers: int | None, address: str | None, dashboard: bool = False,
+                 timeout: float = SCHEDULER_TIMEOUT_S) -> None:
         from distributed import Client, LocalCluster
 
         self.cluster = None
@@ -160,8 +187,10 @@ class _Cluster:
             except ImportError:
                 raise UserError("--dashboard: Dask's dashboard needs bokeh (pip install bokeh)") from None
         if address:
+            if not address.startswith("inproc://"):  # a cluster in this process answers on its own event loop
+                _handshake(address, timeout)
             try:
-                self.client = Client(address, timeout="10s")
+                self.client = Client(address, timeout=timeout)
             except (OSError, TimeoutError) as exc:
                 raise UserError(f"--scheduler: cannot connect to {address}: {_one_line(exc)}") from None
         else:
@@ -246,15 +275,16 @@ class Executed:
 
 
 def execute(sweep: Sweep, store: Store, workers: int | None = None, scheduler: str | None = None,
-            progress: bool = True, dashboard: bool = False) -> Executed:
+            progress: bool = True, dashboard: bool = False, scheduler_timeout: float = SCHEDULER_TIMEOUT_S) -> Executed:
     """Run every task missing from ``store``. KeyboardInterrupt propagates after the rows already
     received are flushed to the store. ``dashboard``: the LocalCluster's dashboard on a loopback port
-    (off by default)."""
-    return execute_all([(sweep, store)], workers, scheduler, progress, dashboard)
+    (off by default); ``scheduler_timeout``: how long (s) the ``scheduler`` may take to answer."""
+    return execute_all([(sweep, store)], workers, scheduler, progress, dashboard, scheduler_timeout)
 
 
 def execute_all(jobs: list[tuple[Sweep, Store]], workers: int | None = None, scheduler: str | None = None,
-                progress: bool = True, dashboard: bool = False) -> Executed:
+                progress: bool = True, dashboard: bool = False,
+                scheduler_timeout: float = SCHEDULER_TIMEOUT_S) -> Executed:
     """:func:`execute` for several sweeps on one cluster (the leaderboard's scenarios): every job's missing
     tasks in turn, each row into its own job's store."""
     from distributed import as_completed
@@ -267,7 +297,7 @@ def execute_all(jobs: list[tuple[Sweep, Store]], workers: int | None = None, sch
     if first is None:
         return stats
     bar = _progress(total, sum(len(st.done) for _, st in jobs), progress and sys.stderr.isatty())
-    cl = _Cluster(workers, scheduler, dashboard)
+    cl = _Cluster(workers, scheduler, dashboard, scheduler_timeout)
     stats.cluster_s = time.perf_counter() - t0
     try:
         stats.threads = cl.threads()

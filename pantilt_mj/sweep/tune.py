@@ -38,6 +38,7 @@ from ..errors import UserError
 from ..output.files import atomic_write_bytes, atomic_write_json, atomic_write_text
 from ..plant.model import JOINTS
 from ..scenario.schema import Scenario, scenario_from_dict
+from . import SCHEDULER_TIMEOUT_S
 from .engine import _RUN_LOCK, _Cluster, _one_line, _progress, metric_row
 from .spec import perturbed_plant
 
@@ -148,14 +149,20 @@ def _sampler(name: str, seed: int):  # noqa: ANN202 - an optuna sampler
     return optuna.samplers.TPESampler(seed=seed)  # it reads the constraints each trial sets (Trial.set_constraint)
 
 
-def _open_study(out: Path, resume: bool, sampler: str, seed: int, tset: TuneSet):  # noqa: ANN202 - optuna.Study
-    import optuna
-
+def _check_study_file(out: Path, resume: bool) -> Path:
+    """``out``'s study file, refused when it is there without --resume or missing with it."""
     db = out / STUDY_FILE
     if db.exists() and not resume:
         raise UserError(f"--out: {db} exists (use --resume to add trials to it, or another --out)")
     if resume and not db.exists():
         raise UserError(f"--resume: no study in {out} ({STUDY_FILE} not found)")
+    return db
+
+
+def _open_study(out: Path, resume: bool, sampler: str, seed: int, tset: TuneSet):  # noqa: ANN202 - optuna.Study
+    import optuna
+
+    db = _check_study_file(out, resume)
     out.mkdir(parents=True, exist_ok=True)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     study = optuna.create_study(study_name=STUDY_NAME, storage=f"sqlite:///{db}", load_if_exists=resume,
@@ -208,8 +215,10 @@ def _complete(study) -> list:  # noqa: ANN001, ANN202 - optuna.Study, FrozenTria
 
 def tune(tset: TuneSet, out: Path, trials: int, workers: int | None = None, scheduler: str | None = None,
          resume: bool = False, sampler: str = "tpe", seed: int = 0, torque_budget: list[float] | None = None,
-         chatter_budget: list[float] | None = None, progress: bool = True) -> dict[str, object]:
+         chatter_budget: list[float] | None = None, progress: bool = True,
+         scheduler_timeout: float = SCHEDULER_TIMEOUT_S) -> dict[str, object]:
     """Run the study in ``out`` until it has ``trials`` complete trials; write the outputs; return tune.json.
+    ``scheduler_timeout``: how long (s) the ``scheduler`` may take to answer.
 
     KeyboardInterrupt propagates once the trials in flight are marked failed (the finished ones are stored).
     """
@@ -224,10 +233,11 @@ def tune(tset: TuneSet, out: Path, trials: int, workers: int | None = None, sche
                         f"{tset.variant!r} declares no tunable keys")
     dists = {n: optuna.distributions.FloatDistribution(lo, hi, log=True)
              for t in space for n, lo, hi in zip(t.names(), t.low, t.high)}
-    study = _open_study(out, resume, sampler, seed, tset)
+    _check_study_file(out, resume)  # before any cluster starts
     runs = tset.runs()
-    cl = _Cluster(workers, scheduler)
+    cl = _Cluster(workers, scheduler, timeout=scheduler_timeout)  # unreachable: no study is left behind
     try:
+        study = _open_study(out, resume, sampler, seed, tset)
         budget, chatter = _budgets(study, cl, tset, torque_budget, chatter_budget)
         if not resume:
             study.set_user_attr("tuning_set", tset.describe())
