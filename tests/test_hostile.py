@@ -227,6 +227,61 @@ def test_two_concurrent_runs_on_one_out_the_second_is_exit_2(tmp_path, capsys):
     assert not (out / "paper" / "afb" / "metrics.json").exists()  # the refused one wrote nothing either
 
 
+@pytest.mark.parametrize("flags", [["--resume"], ["--resume", "--repair"], ["--force"]])
+def test_a_second_writer_of_a_sweep_store_is_refused_naming_the_holder(flags, tmp_path, capsys):
+    from pantilt_mj.output.lock import Lock
+    from pantilt_mj.sweep.store import scan_rows
+
+    out, sw = _synthetic_store(tmp_path)
+    sorted((out / "rows").iterdir())[0].unlink()  # rows to run again: a --resume let in would write them
+    rows = scan_rows(out).table
+    before = _tree(tmp_path)
+    with Lock(out, "sweep store") as first:  # the first writer: this process, alive, on this host
+        assert main(["sweep", str(sw), "--out", str(out), *flags, "--no-progress"]) == 2
+        err = _one_line(capsys)
+    assert f"the sweep store is in use by pid {os.getpid()} on {socket.gethostname()}" in err and str(first.path) in err
+    assert _tree(tmp_path) == before  # the store as it was: no row, no partial store, no lock left
+    scan = scan_rows(out)
+    assert not scan.damage() and scan.table.equals(rows)
+
+
+def _leaderboard(out: Path) -> list[str]:
+    return ["leaderboard", "--controllers", "afb,no_afb", "--scenarios", "paper", "--seeds", "1", "--duration", "0.05",
+            "--out", str(out), "--no-progress"]
+
+
+@pytest.mark.parametrize("held, what", [("", "leaderboard folder"), ("stores/paper", "sweep store")])
+def test_a_leaderboard_on_a_held_folder_or_store_is_refused_and_writes_nothing(held, what, tmp_path, capsys):
+    from pantilt_mj.output.lock import Lock
+
+    out = tmp_path / "lb"
+    with Lock(out / held, what) as first:
+        before = _tree(tmp_path)
+        assert main(_leaderboard(out)) == 2
+        err = _one_line(capsys)
+        assert f"the {what} is in use by pid {os.getpid()}" in err and str(first.path) in err
+        assert _tree(tmp_path) == before
+    assert not out.exists()  # the folders the locks made go with them
+
+
+def test_a_sweep_on_a_store_the_leaderboard_is_writing_is_refused(tmp_path, capsys, monkeypatch):
+    import pantilt_mj.sweep.engine as engine
+
+    out = tmp_path / "lb"
+    second: list[tuple[int, str]] = []
+
+    def meanwhile(jobs, **kw):  # noqa: ANN001, ANN003 - while the leaderboard holds its stores
+        (sweep, store), = jobs
+        second.append((main(["sweep", str(sweep.path), "--out", str(store.root), "--resume"]),
+                       capsys.readouterr().err))
+        raise KeyboardInterrupt
+    monkeypatch.setattr(engine, "execute_all", meanwhile)
+    assert main(_leaderboard(out)) == 130
+    (rc, err), = second
+    assert rc == 2 and err.count("\n") == 1 and f"the sweep store is in use by pid {os.getpid()}" in err
+    assert str(out / "stores" / "paper" / ".pantilt.lock") in err
+
+
 # -- 4. code runs only when asked ---------------------------------------------------------------------
 
 BOOM = '''import pathlib

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from ..errors import UserError
-from .common import EXIT_INTERRUPTED, POSITIVE_INT, SECONDS, add_command, flag_type, float_where, progress_flag
+from .common import EXIT_INTERRUPTED, POSITIVE_INT, SECONDS, add_command, flag_type, float_where, lock, progress_flag
 
 FRACTION = flag_type(float_where(lambda v: 0 <= v < 1), "a fraction in [0, 1)")
 
@@ -46,7 +46,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from ..library import resolve_scenario, shipped_scenarios
     from ..sweep.engine import execute_all
-    from ..sweep.leaderboard import DEFAULT_CONTROLLERS, Board, format_text, prepare, score, tuned_tables, variant_table
+    from ..sweep.leaderboard import (DEFAULT_CONTROLLERS, Board, format_text, prepare, score, store_dirs, tuned_tables,
+                                     variant_table)
 
     def listed(flag: str, text: str | None, default: list[str]) -> list[str]:
         if text is None:
@@ -68,6 +69,9 @@ def run(args: argparse.Namespace) -> int:
     if out.exists() and not out.is_dir():
         raise UserError(f"--out: {out} is a file, not a folder")
     board = Board(controllers, scenarios, args.seeds, args.duration, tuned, tuned_from, args.plant_perturbation)
+    lock(args, out, "leaderboard folder")  # its scenario and sweep files and the tables
+    for store in store_dirs(board, out):
+        lock(args, store, "sweep store")  # the lock `sweep` takes: neither writes a store the other writes
     jobs = prepare(board, out, args.force)
     try:
         execute_all(jobs, workers=args.workers, progress=not args.no_progress)

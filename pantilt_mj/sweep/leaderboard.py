@@ -51,7 +51,7 @@ from .spec import Sweep, load_sweep
 from .store import Store, open_store
 
 __all__ = ["WEIGHTS", "FAILED_RATIO", "PAPER_VARIANTS", "DEFAULT_CONTROLLERS", "Board", "variant_name", "variant_table",
-           "tuned_tables", "prepare", "score", "write_board"]
+           "tuned_tables", "store_dirs", "prepare", "score", "write_board"]
 
 PLANT_PERTURBATION = 0.10
 WEIGHTS = {"rms_e_deg": 0.4, "worst_e_deg": 0.2, "rms_tau": 0.2, "chatter_tau": 0.2}
@@ -136,18 +136,26 @@ def _scenario_table(path: Path, board: Board) -> dict:
     return raw
 
 
+def store_dirs(board: Board, out: Path) -> list[Path]:
+    """Each scenario's sweep store, ``out/stores/<name>`` (its file's stem); a one-line UserError when two
+    scenarios share a name."""
+    names = [p.stem for p in board.scenarios]
+    if len(set(names)) != len(names):
+        raise UserError(f"--scenarios: two scenarios named alike ({', '.join(names)})")
+    return [out / "stores" / name for name in names]
+
+
 def prepare(board: Board, out: Path, force: bool) -> list[tuple[Sweep, Store]]:
     """Write ``out/scenarios/<name>.toml`` and ``out/sweeps/<name>.toml`` per scenario, load and validate
     every one (one-line UserError), and open each store ``out/stores/<name>`` (resumed when it is there)."""
     import tomli_w
 
     jobs = []
-    names = [p.stem for p in board.scenarios]
-    if len(set(names)) != len(names):
-        raise UserError(f"--scenarios: two scenarios named alike ({', '.join(names)})")
+    stores = store_dirs(board, out)
     for d in ("scenarios", "sweeps", "stores"):
         (out / d).mkdir(parents=True, exist_ok=True)
-    for path, name in zip(board.scenarios, names):
+    for path, store_dir in zip(board.scenarios, stores):
+        name = store_dir.name
         scen = out / "scenarios" / f"{name}.toml"
         atomic_write_bytes(scen, (f"# {path}: variants replaced by the leaderboard's controllers\n"
                                   + tomli_w.dumps(_scenario_table(path, board))).encode())
@@ -160,7 +168,6 @@ def prepare(board: Board, out: Path, force: bool) -> list[tuple[Sweep, Store]]:
         sw_path = out / "sweeps" / f"{name}.toml"
         atomic_write_bytes(sw_path, tomli_w.dumps(spec).encode())
         sweep = load_sweep(sw_path)
-        store_dir = out / "stores" / name
         jobs.append((sweep, open_store(store_dir, sweep, resume=store_dir.exists() and not force, force=force)))
     return jobs
 
