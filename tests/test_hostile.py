@@ -480,6 +480,107 @@ def test_a_sweep_refused_for_a_full_disk_leaves_no_folder(tmp_path, capsys, monk
     assert not (tmp_path / "runs").exists()
 
 
+@pytest.fixture
+def small_disk(tmp_path):
+    """An 8 MiB tmpfs at ``tmp_path/disk`` (mounting one needs root: skipped elsewhere), unmounted afterwards."""
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    if os.geteuid() != 0 or subprocess.run(["mount", "-t", "tmpfs", "-o", "size=8M", "tmpfs", str(disk)],
+                                           capture_output=True).returncode:
+        pytest.skip("needs root, to mount a small tmpfs")
+    try:
+        yield disk
+    finally:
+        subprocess.run(["umount", "-l", str(disk)], check=True)
+
+
+def _fill(disk: Path, pages: int) -> Path:
+    """Fill ``disk`` but for ``pages`` pages; returns the filler file (remove it to make room again)."""
+    import errno
+
+    filler = disk / "filler"
+    fd = os.open(filler, os.O_WRONLY | os.O_CREAT | os.O_EXCL)
+    try:
+        while True:
+            os.write(fd, bytes(1 << 16))
+    except OSError as exc:
+        assert exc.errno == errno.ENOSPC
+    page = os.sysconf("SC_PAGE_SIZE")
+    os.ftruncate(fd, os.fstat(fd).st_size // page * page - pages * page)
+    os.close(fd)
+    return filler
+
+
+def test_a_full_disk_taking_a_lock_is_one_line_and_leaves_nothing(small_disk, capsys):
+    _fill(small_disk, 0)
+    before = _tree(small_disk)
+    assert main(["run", str(PAPER), "--out", str(small_disk / "runs"), *SHORT]) == 2
+    err = _one_line(capsys)
+    assert "cannot write the run folder's lock" in err and "no space left on device" in err
+    sw = small_disk.parent / "s.toml"
+    sw.write_text(f'base = "{PAPER}"\nvariants = ["afb", "no_afb"]\nseeds = 1\n')
+    assert main(["sweep", str(sw), "--out", str(small_disk / "store")]) == 2
+    assert "cannot write the sweep store's lock" in _one_line(capsys)
+    assert _tree(small_disk) == before  # no folder, no empty lock file to refuse the next writer
+
+
+def _files(folder: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("full", ["file size limit", "full disk, recording"])
+def test_a_full_disk_in_a_real_sweep_is_one_line_and_the_next_resume_runs_the_rest(full, tmp_path, request):
+    """On a real LocalCluster: a part file over ``ulimit -f`` (the client's write), or a tmpfs with a page left
+    for the lock (the worker's recording), is one line, exit 2, nothing half-written; room made again, the
+    next --resume runs the rows that failed, and only those."""
+    import resource
+
+    import pyarrow.compute as pc
+
+    from pantilt_mj.sweep.spec import load_sweep
+    from pantilt_mj.sweep.store import open_store, scan_rows
+
+    record = full.endswith("recording")
+    where = request.getfixturevalue("small_disk") if record else tmp_path
+    sw = tmp_path / "s.toml"
+    sw.write_text(f'base = "{PAPER}"\nvariants = ["afb", "no_afb"]\nseeds = 2\nrecord = {[0] if record else []}\n'
+                  '[[axes]]\nkey = "simulation.duration"\nvalues = [0.05]\n')
+    sweep = load_sweep(sw)
+    store = open_store(where / "store", sweep, resume=False, force=False)
+    for v in sweep.variants:  # seed 0 done before: its rows must survive both commands untouched
+        store.add({"point": 0, "seed": 0, "variant": v, "simulation_duration": 0.05, "status": "completed",
+                   "reason": "", "pan_rms_e_deg": 0.5})
+    out = store.close()
+    kept = scan_rows(out).table
+    before = _files(out)
+
+    def limit() -> None:  # the lock (a few hundred bytes) fits, a part file (about 11 kB) does not
+        resource.setrlimit(resource.RLIMIT_FSIZE, (4096, 4096))
+    filler = _fill(where, 1) if record else None
+    argv = [sys.executable, "-m", "pantilt_mj.cli", "sweep", str(sw), "--out", str(out), "--resume", "--workers", "1",
+            "--no-progress"]
+    env = {**os.environ, "PANTILT_MJ_SWEEP_FLUSH_S": "0"}  # every row is written as it comes
+    proc = subprocess.run(argv, capture_output=True, text=True, timeout=300, cwd=tmp_path, env=env,
+                          preexec_fn=None if record else limit)
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.count("\n") == 1 and proc.stderr.startswith("error: ") and "Traceback" not in proc.stderr
+    assert ("cannot write the recording (0 bytes free on the disk" if record else "file too large") in proc.stderr, \
+        proc.stderr
+    assert _files(out) == before  # no row, no recording, no hidden file half-written; the manifest as it was
+    if filler is not None:
+        filler.unlink()
+    proc = subprocess.run(argv, capture_output=True, text=True, timeout=300, cwd=tmp_path, env=env)
+    assert proc.returncode == 0, proc.stderr
+    scan = scan_rows(out)
+    rows = scan.table.to_pylist()
+    assert not scan.damage() and len(rows) == 4 and scan.table.filter(pc.equal(scan.table["seed"], 0)).equals(kept)
+    assert {(r["variant"], r["seed"]) for r in rows if r["status"] == "completed"} == {
+        (v, s) for v in sweep.variants for s in (0, 1)}
+    if record:
+        assert sorted(p.name for p in (out / "rrd").iterdir()) == ["p0_s1_afb.rrd", "p0_s1_no_afb.rrd"]
+
+
 # -- 6. sweep specs that cannot lie --------------------------------------------------------------------
 
 @pytest.mark.parametrize("body, needle", [

@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 from types import TracebackType
 
-from ..errors import UserError
+from ..errors import DiskFull, UserError, no_room
 from .files import alive, create_exclusive
 
 __all__ = ["LOCK_NAME", "Lock", "holder_of"]
@@ -64,8 +64,15 @@ class Lock:
             except UserError:
                 self._take_over_if_stale()
                 continue
-            with os.fdopen(fd, "w", encoding="utf-8") as f:
-                json.dump(me, f)
+            try:
+                with os.fdopen(fd, "w", encoding="utf-8") as f:
+                    json.dump(me, f)
+            except OSError as exc:  # a full disk: no lock, and no empty lock file to mislead the next writer
+                self.path.unlink(missing_ok=True)
+                self._cleanup()
+                room = no_room(exc)
+                raise (DiskFull if room else UserError)(f"{self.folder}: cannot write the {self.what}'s lock "
+                                                        f"{self.path}: {room or exc.strerror or exc}") from None
             self._held = True
             return self
         self._cleanup()
