@@ -13,6 +13,7 @@ from importlib import resources
 from pathlib import Path
 
 from .errors import ScenarioError, UserError
+from .names import shown
 
 __all__ = ["model_file", "scenario_dir", "shipped_scenarios", "resolve_scenario", "sweep_dir", "shipped_sweeps",
            "resolve_sweep"]
@@ -60,7 +61,11 @@ def shipped_sweeps() -> dict[str, Path]:
 
 def _resolve(arg: str | Path, lib: dict[str, Path], what: str, error: type[UserError]) -> Path:
     p = Path(arg)
-    if p.exists() or len(p.parts) > 1:
+    try:
+        there = p.exists()
+    except OSError as exc:  # a name or a path too long for the file system
+        raise error(f"{shown(str(arg), 80)}: cannot read the {what} file: {exc.strerror or exc}") from None
+    if there or len(p.parts) > 1:
         return p
     name = p.stem if p.suffix == ".toml" else p.name
     if name in lib:

@@ -123,6 +123,8 @@ CASES = [
     ("phi_bounds_crossed", "[controller]\nphi_min = [1.0, 0.0, 0.0, 0.0]\nphi_max = [0.5, 1.0, 1.0, 1.0]\n",
      "controller.phi_min: must not exceed phi_max"),
     ("negative_delay", "[simulation]\ncompute_delay_ticks = -1\n", "simulation.compute_delay_ticks"),
+    ("duration_under_one_tick", "[simulation]\nduration = 0.0001\n",  # issue 23: passed validate, then IndexError
+     "simulation.duration: shorter than one control tick (0.001 s), got 0.0001"),
     ("attribution_unknown_variant",
      '[[attribution.steps]]\npiece = "x"\nadded = "nope"\nremoved = "afb"\n', "attribution.steps.0.added: no such variant"),
     ("attribution_without_steps", '[attribution]\nbase = "no_afb"\n', "attribution.steps"),

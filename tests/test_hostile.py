@@ -342,6 +342,69 @@ def test_a_refused_compare_imports_nothing(tmp_path, capsys):
     assert not (tmp_path / "IMPORTED").exists()
 
 
+@pytest.mark.parametrize("extra, flags, needle", [
+    ("", ["--variant", "nope"], "--variant: 'nope' is not in"),
+    ('[[events]]\nkind = "payload"\nat = 0.01\nmass = 0.5\n', [], "events that change it (payload)"),
+    ("", ["--duration", "0.1"], "plant-check: the run (0.1 s) is shorter than one window (0.5 s)"),
+])
+def test_a_refused_plant_check_imports_nothing(extra, flags, needle, tmp_path, capsys):
+    f = _user_scenario(tmp_path)
+    f.write_text(f.read_text() + extra)
+    assert main(["plant-check", str(f), *flags]) == 2
+    assert needle in _one_line(capsys)
+    assert not (tmp_path / "IMPORTED").exists()
+
+
+def test_a_refused_sweep_imports_nothing(tmp_path, capsys):
+    f = _user_scenario(tmp_path)
+    sw = tmp_path / "s.toml"
+    sw.write_text(f'base = "{f}"\nvariants = ["mine"]\nbaseline = "mine"\nseeds = 1\n')
+    (tmp_path / "store").mkdir()
+    (tmp_path / "store" / "mine.txt").write_text("not a store")
+    assert main(["sweep", str(sw), "--out", str(tmp_path / "store")]) == 2  # validated, then refused
+    assert "exists and is not a sweep store" in _one_line(capsys)
+    assert not (tmp_path / "IMPORTED").exists()
+
+
+def test_the_local_cluster_listens_on_loopback_and_serves_no_dashboard_unless_asked(monkeypatch, capsys):
+    import distributed
+
+    from pantilt_mj.sweep import engine
+
+    made: list[dict] = []
+
+    class Cluster:
+        def __init__(self, **kw: object) -> None:
+            made.append(kw)
+
+    class Client:
+        dashboard_link = "http://127.0.0.1:1/status"
+
+        def __init__(self, cluster: object) -> None:
+            pass
+    monkeypatch.setattr(distributed, "LocalCluster", Cluster)
+    monkeypatch.setattr(distributed, "Client", Client)
+    engine._Cluster(1, None)
+    assert made[-1]["host"] == "127.0.0.1" and made[-1]["dashboard_address"] is None
+    pytest.importorskip("bokeh")
+    engine._Cluster(1, None, dashboard=True)
+    assert made[-1]["host"] == "127.0.0.1" and made[-1]["dashboard_address"] == "127.0.0.1:0"
+
+
+@pytest.mark.parametrize("doc, needles", [
+    ("docs/controllers.md", ["A scenario naming a module runs that module's code", "like a Python file"]),
+    ("scenarios/README.md", ["treat a scenario file from someone else like a Python file"]),
+    ("docs/sweeps.md", ["A Dask scheduler has no passwords", "Never start a\nscheduler on `0.0.0.0` without TLS",
+                        "--protocol tls"]),
+])
+def test_the_docs_say_a_scenario_is_code_and_what_a_scheduler_allows(doc, needles):
+    text = (ROOT / doc).read_text(encoding="utf-8")
+    assert all(n in text for n in needles), [n for n in needles if n not in text]
+    if doc == "docs/sweeps.md":  # every scheduler on all interfaces is a TLS one
+        for line in text.splitlines():
+            assert "--host 0.0.0.0" not in line or "--protocol tls" in line, line
+
+
 # -- 5. stores that survive damage ---------------------------------------------------------------------
 
 def _synthetic_store(tmp_path: Path, seeds: int = 4) -> tuple[Path, Path]:

@@ -196,6 +196,9 @@ def plant_check(sc: "Scenario", variant: str | None = None, settings: dict[str, 
     if drive:
         raise UserError(f"{sc.path}: plant-check compares the rigid plant of eq (5), driven by the recorded command; "
                         f"plant.{drive[0]} changes that")
+    length = sc.simulation.duration if duration is None else duration
+    if length < window_s:  # refused before the run: a user's controller is not even imported
+        raise UserError(f"plant-check: the run ({length:g} s) is shorter than one window ({window_s} s)")
     vr = run_variant(sc, variant, duration=duration)
     rec = vr.record
     dt = float(rec.t[1] - rec.t[0])
