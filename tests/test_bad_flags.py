@@ -62,6 +62,15 @@ CASES = [
     (["plot", "{file}", "{out}/" + "n" * 300 + ".png"], "cannot"),
     (["run", PAPER, "--out", "{out}/" + "n" * 300], "File name too long"),
     (["run", PAPER, "--out", "{out}/" + "d/" * 2100], "too long"),
+    (["run", "n" * 300 + ".toml"], "cannot read the scenario file: File name too long"),
+    (["sweep", "n" * 300 + ".toml"], "cannot read the sweep file: File name too long"),
+    (["sweep", "{out}/" + "d/" * 2100 + "s.toml"], "cannot read the sweep file: File name too long"),
+    (["sweep", SEEDS, "--out", "{out}/" + "n" * 300], "File name too long"),
+    (["sweep", SEEDS, "--out", "{out}/" + "d/" * 2100], "too long"),
+    (["plot", "{out}/" + "d/" * 2100 + "c.json", "{out}/x.png"], "too long"),
+    (["sweep", SEEDS, "--scheduler-timeout", "1"], "--scheduler-timeout: only with --scheduler"),
+    (["sweep", SEEDS, "--scheduler", "tcp://127.0.0.1:1", "--scheduler-timeout", "0"],
+     "--scheduler-timeout: must be a positive number of seconds"),
 
 ]
 
