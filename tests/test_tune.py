@@ -12,7 +12,8 @@ from pantilt_mj.cli.app import main
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER = str(ROOT / "scenarios" / "paper.toml")
-KEYS = {"best_value", "best_params", "n_trials", "feasible_fraction", "torque_budget"}
+KEYS = {"best_value", "best_params", "n_trials", "feasible_fraction", "torque_budget", "user_modules", "git_commit",
+        "package_sha256"}
 
 
 @pytest.mark.slow
@@ -64,3 +65,26 @@ def test_a_users_controller_declares_its_tunable_keys() -> None:
     space = tunables("custom_controller:PD", ROOT / "examples")
     assert [t.key for t in space] == ["params.Kp", "params.Kd"]
     assert space[0].names() == ["params.Kp.pan", "params.Kp.tilt"]
+
+
+@pytest.mark.slow
+def test_a_tune_records_the_users_code_and_resume_refuses_an_edited_module(tmp_path: Path,
+                                                                           capsys: pytest.CaptureFixture) -> None:
+    import shutil
+
+    for f in ("custom_controller.py", "custom_controller.toml"):
+        shutil.copy(ROOT / "examples" / f, tmp_path / f)
+    out = tmp_path / "t"
+    base = ["tune", str(tmp_path / "custom_controller.toml"), "--variant", "custom", "--duration", "0.2",
+            "--workers", "1", "--out", str(out), "--no-progress", "--torque-budget", "50,50"]
+    assert main([*base, "--trials", "2"]) == 0, capsys.readouterr().err
+    module = (tmp_path / "custom_controller.py").resolve()
+    summary = json.loads((out / "tune.json").read_text())
+    assert list(summary["user_modules"]) == [str(module)] and len(summary["package_sha256"]) == 64
+    with module.open("a") as f:
+        f.write("\n# edited between the tune and its resume\n")
+    capsys.readouterr()
+    assert main([*base, "--trials", "3", "--resume"]) == 2
+    err = capsys.readouterr().err
+    assert f"--resume: the controller module {module} changed since the study" in err and err.count("\n") == 1, err
+    assert json.loads((out / "tune.json").read_text())["n_trials"] == 2  # nothing of the study was touched

@@ -43,7 +43,7 @@ from ..output.report import write_json
 from .spec import Sweep, perturbation_columns
 
 __all__ = ["METRICS", "row_schema", "Store", "open_store", "read_rows", "scan_rows", "Scan", "read_manifest",
-           "git_commit", "package_sha256"]
+           "git_commit", "package_sha256", "changed_module"]
 
 # Per-axis scalar columns ``<axis>_<name>`` taken from a run's metrics.
 METRICS = ("worst_e_deg", "rms_e_deg", "rms_tau", "chatter_tau", "last_period_rms_e_deg",
@@ -332,12 +332,19 @@ def _check_same(root: Path, manifest: dict, sweep: Sweep, allow_version_change: 
                         f"(sha256 {sweep.sweep_sha256[:12]}, the store has {str(manifest.get('sweep_sha256'))[:12]})")
     if manifest.get("base_sha256") != sweep.base_sha256:
         raise UserError(f"{root}: --resume: the base scenario {sweep.base_path} changed since the sweep started")
-    then, now = manifest.get("user_modules", {}), sweep.user_modules
+    moved = changed_module(manifest.get("user_modules", {}), sweep.user_modules)
+    if moved:
+        raise UserError(f"{root}: --resume: the controller module {moved} since the sweep started "
+                        "(resuming would mix two versions of it; --force starts the sweep afresh)")
+
+
+def changed_module(then: dict[str, str], now: dict[str, str]) -> str:
+    """'PATH changed' (or 'is new', 'is gone') for the first user module whose sha256 differs between two
+    {path: sha256} records; '' when they agree."""
     for path in sorted(set(then) | set(now)):
         if then.get(path) != now.get(path):
-            what = "is new" if path not in then else "is gone" if path not in now else "changed"
-            raise UserError(f"{root}: --resume: the controller module {path} {what} since the sweep started "
-                            "(resuming would mix two versions of it; --force starts the sweep afresh)")
+            return f"{path} {'is new' if path not in then else 'is gone' if path not in now else 'changed'}"
+    return ""
 
 
 def _points_table(sweep: Sweep) -> list[dict]:

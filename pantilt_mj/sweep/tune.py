@@ -41,6 +41,7 @@ from ..scenario.schema import Scenario, scenario_from_dict
 from . import SCHEDULER_TIMEOUT_S
 from .engine import _RUN_LOCK, _Cluster, _one_line, _progress, metric_row
 from .spec import perturbed_plant
+from .store import changed_module, git_commit, package_sha256
 
 __all__ = ["TuneSet", "tune", "run_trial", "evaluate", "STUDY_FILE", "STUDY_NAME", "SAMPLERS", "FAILED_DEG",
            "CHATTER_FRACTION", "TORQUE_MARGIN", "CONSTRAINTS"]
@@ -77,6 +78,17 @@ class TuneSet:
                     table.setdefault("plant", {}).update(perturbed_plant(sc, seed, self.plant_perturbation))
                 out.append({"scenario": table, "path": str(sc.path), "text": sc.text, "seed": seed})
         return out
+
+    def user_modules(self) -> dict[str, str]:
+        """{resolved path: sha256} of the user code the variant's controller loads in each scenario, located
+        and hashed without importing it (:func:`pantilt_mj.control.user.user_controller_unimported`)."""
+        from ..runner import build_loop
+
+        code: dict[str, str] = {}
+        for sc in self.scenarios:
+            loop = build_loop(sc, self.variant, duration=2.0 / sc.simulation.control_rate, user_code=False)
+            code.update(getattr(loop.law, "sources", {}))
+        return code
 
     def describe(self) -> dict[str, object]:
         """The set as the study stores it (a resume must tune on the same set)."""
@@ -234,14 +246,22 @@ def tune(tset: TuneSet, out: Path, trials: int, workers: int | None = None, sche
     dists = {n: optuna.distributions.FloatDistribution(lo, hi, log=True)
              for t in space for n, lo, hi in zip(t.names(), t.low, t.high)}
     _check_study_file(out, resume)  # before any cluster starts
+    code = tset.user_modules()
     runs = tset.runs()
     cl = _Cluster(workers, scheduler, timeout=scheduler_timeout)  # unreachable: no study is left behind
     try:
         study = _open_study(out, resume, sampler, seed, tset)
+        moved = changed_module(study.user_attrs.get("user_modules", {}), code) if resume else ""
+        if moved:
+            raise UserError(f"--resume: the controller module {moved} since the study in {out} began (its "
+                            "trials ran the other version; tune into another --out)")
         budget, chatter = _budgets(study, cl, tset, torque_budget, chatter_budget)
         if not resume:
             study.set_user_attr("tuning_set", tset.describe())
             study.set_user_attr("sampler", sampler)
+            study.set_user_attr("user_modules", code)  # the code the trials run (sweeps' manifests do the same)
+            study.set_user_attr("git_commit", git_commit())
+            study.set_user_attr("package_sha256", package_sha256())
             study.enqueue_trial({n: math.sqrt(d.low * d.high) for n, d in dists.items()})  # the kind's default
         todo = trials - len(_complete(study))
         bar = _progress(trials, trials - max(todo, 0), progress and sys.stderr.isatty())
@@ -304,6 +324,10 @@ def write_outputs(study, out: Path, tset: TuneSet, space: tuple[Tunable, ...]) -
         "n_trials": len(done),
         "feasible_fraction": sum(bool(t.user_attrs.get("feasible")) for t in done) / len(done) if done else 0.0,
         "torque_budget": study.user_attrs["torque_budget"],
+        # the code the trials ran: users' controller modules {path: sha256}, and the package's identity
+        "user_modules": study.user_attrs.get("user_modules", {}),
+        "git_commit": study.user_attrs.get("git_commit", "unknown"),
+        "package_sha256": study.user_attrs.get("package_sha256", ""),
     }
     if best is not None:
         atomic_write_text(out / "tuned.toml", tuned_scenario(tset, _values(space, best.params), len(done)))
