@@ -30,7 +30,7 @@ import subprocess
 import sys
 import tempfile
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -45,7 +45,10 @@ class Block:
     run with ``python -c``; ``select`` keeps part of stdout (from the line matching the first regex up to,
     not including, the line matching the second);
     ``post`` turns the output (and what the command wrote in its folder) into the block's text; ``fence``:
-    wrap the text in a plain code fence; ``light``: takes seconds, so CI's docs check reruns it."""
+    wrap the text in a plain code fence; ``light``: takes seconds, so CI's docs check reruns it; ``parts``:
+    further blocks from the same run, the marker ``NAME.KEY`` holding ``parts[KEY]``'s text (unfenced);
+    ``files``: (a file the command wrote in its folder, its path under the checkout) pairs, copied there
+    by a build (``--check`` compares text blocks only)."""
 
     argv: tuple[str, ...] = ()
     python: str = ""
@@ -53,6 +56,12 @@ class Block:
     fence: bool = True
     light: bool = False
     post: Callable[[str, Path], str] | None = None  # (stdout, the command's folder) -> the block's text
+    parts: dict[str, Callable[[str, Path], str]] = field(default_factory=dict)
+    files: tuple[tuple[str, str], ...] = ()
+
+    def names(self, name: str) -> list[str]:
+        """The markers this block fills: ``name`` and one ``name.KEY`` per part."""
+        return [name, *(f"{name}.{k}" for k in self.parts)]
 
     def command(self) -> list[str]:
         if self.python:
@@ -111,6 +120,45 @@ def _disturbance_table(rows: list[tuple[str, str]], scenario: str) -> Callable[[
     return post
 
 
+def _num(x: float | None, nd: int = 3) -> str:
+    return "n/a" if x is None else f"{x:.{nd}f}"
+
+
+def _interval(ci: list) -> str:
+    return "n too small" if ci[0] is None else f"[{ci[0]:.3f}, {ci[1]:.3f}]"
+
+
+def _board(tmp: Path) -> dict:
+    import json
+
+    return json.loads((tmp / "board" / "leaderboard.json").read_text())
+
+
+def _board_compact(_stdout: str, tmp: Path) -> str:
+    """The README's ranked table from ``leaderboard.json``: overall score, its interval, each scenario's."""
+    lb = _board(tmp)
+    short = {"paper": "paper", "noisy_encoder": "noisy enc.", "payload_step": "payload",
+             "periodic_disturbance": "periodic dist."}
+    out = ["| # | controller | score | 95 % CI | " + " | ".join(short.get(n, n) for n in lb["scenarios"]) + " |",
+           "|---:|---|---:|---|" + "---:|" * len(lb["scenarios"])]
+    for r in lb["overall"]:
+        cells = [_num(lb["per_scenario"][n][r["controller"]]["score"], 2) for n in lb["scenarios"]]
+        out.append(f"| {r['rank']} | {r['controller']} | {_num(r['score'])} | {_interval(r['ci'])} | "
+                   + " | ".join(cells) + " |")
+    return "\n".join(out)
+
+
+def _board_full(_stdout: str, tmp: Path) -> str:
+    """The run's own ``leaderboard.md`` less its title, its scenario headings a level down."""
+    text = (tmp / "board" / "leaderboard.md").read_text()
+    text = text.split("\n", 2)[2] if text.startswith("# ") else text
+    return re.sub(r"^## ", "### ", text, flags=re.M).rstrip("\n")
+
+
+#: the board docs/leaderboard.md documents: 10 controllers x 4 scenarios x 4 seeds, 3 periods per run
+LEADERBOARD = ("leaderboard", "--scenarios", "paper,noisy_encoder,payload_step,periodic_disturbance",
+               "--seeds", "4", "--duration", "18.85", "--workers", "2", "--out", "{tmp}/board")
+
 #: every generated block in the docs; the README's and docs' markers name these
 BLOCKS: dict[str, Block] = {
     "answer": Block(argv=("compare", "ablation", "--no-record", "--out", "{tmp}"), fence=False,
@@ -128,13 +176,21 @@ BLOCKS: dict[str, Block] = {
                                                  "sine_disturbance")),
     "estimators": Block(argv=("estimators",), light=True),
     "plant": Block(argv=("plant",), light=True),
+    "leaderboard": Block(argv=LEADERBOARD, fence=False, post=_board_compact, parts={"full": _board_full},
+                         files=(("board/leaderboard.png", "docs/leaderboard.png"),)),
     "paper-tables": Block(argv=("compare", "paper", "--no-record", "--out", "{tmp}"),
                           select=(r"^Table 1\.", r"^wrote ")),
 }
 
 
-def render(name: str, block: Block) -> str:
-    """Run the block's command and return the text that stands between its markers."""
+def _tidy(text: str, fence: bool) -> str:
+    text = "\n".join(ln.rstrip() for ln in text.splitlines())
+    return f"```\n{text}\n```\n" if fence else text + "\n"
+
+
+def render(name: str, block: Block) -> tuple[dict[str, str], dict[str, bytes]]:
+    """Run the block's command; the text that stands between each of its markers (``block.names``), and
+    the bytes of each of its ``files`` by its path under the checkout."""
     with tempfile.TemporaryDirectory(prefix=f"docs-build-{name}-") as tmp:
         argv = [a.replace("{tmp}", tmp) for a in block.command()]
         env = {**os.environ, "COLUMNS": "100", "PYTHONHASHSEED": "0"}
@@ -145,10 +201,10 @@ def render(name: str, block: Block) -> str:
         text = p.stdout.rstrip("\n")
         if block.select:
             text = _between(text, *block.select)
-        if block.post:
-            text = block.post(text, Path(tmp))
-    text = "\n".join(ln.rstrip() for ln in text.splitlines())
-    return f"```\n{text}\n```\n" if block.fence else text + "\n"
+        texts = {name: _tidy(block.post(text, Path(tmp)) if block.post else text, block.fence)}
+        texts.update({f"{name}.{k}": _tidy(post(text, Path(tmp)), False) for k, post in block.parts.items()})
+        files = {dst: (Path(tmp) / src).read_bytes() for src, dst in block.files}
+    return texts, files
 
 
 def doc_files(root: Path) -> list[Path]:
@@ -167,9 +223,19 @@ def markers(root: Path) -> dict[str, list[Path]]:
 def build(root: Path, names: list[str], check: bool) -> int:
     """Render ``names`` and rewrite (or, with ``check``, compare) their blocks under ``root``; the exit code."""
     texts: dict[str, str] = {}
+    files: dict[str, bytes] = {}
     for name in names:
         print(f"build: {name}: {BLOCKS[name].shown()}", file=sys.stderr)
-        texts[name] = render(name, BLOCKS[name])
+        t, f = render(name, BLOCKS[name])
+        texts.update(t)
+        files.update(f)
+    if not check:
+        for rel, data in files.items():
+            dst = root / rel
+            tmp = dst.with_name(f".{dst.name}.build-tmp")
+            tmp.write_bytes(data)
+            os.replace(tmp, dst)
+            print(f"build: wrote {rel}", file=sys.stderr)
     bad = 0
     for f in doc_files(root):
         old = f.read_text(encoding="utf-8")
@@ -209,18 +275,19 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--root", type=Path, default=ROOT, help=argparse.SUPPRESS)  # tests: a copy of the docs
     a = ap.parse_args(argv)
     found = markers(a.root)
-    orphans = sorted(set(found) - set(BLOCKS))
-    missing = sorted(set(BLOCKS) - set(found))
+    expected = {m: n for n, b in BLOCKS.items() for m in b.names(n)}
+    orphans = sorted(set(found) - set(expected))
+    missing = sorted(set(expected) - set(found))
     if orphans or missing:
         for n in orphans:
             print(f"error: block {n!r} in {', '.join(str(p.relative_to(a.root)) for p in found[n])} has no "
                   "command in docs/build.py BLOCKS", file=sys.stderr)
         for n in missing:
-            print(f"error: BLOCKS[{n!r}] has no marker in the docs", file=sys.stderr)
+            print(f"error: BLOCKS[{expected[n]!r}] has no marker {n!r} in the docs", file=sys.stderr)
         return 2
     if a.list:
         for n, b in BLOCKS.items():
-            where = ", ".join(str(p.relative_to(a.root)) for p in found[n])
+            where = ", ".join(str(p.relative_to(a.root)) for m in b.names(n) for p in found[m])
             print(f"{n:24s} {'light' if b.light else 'heavy':5s} {where:28s} {b.shown()}")
         return 0
     names = [n for n in (a.only.split(",") if a.only else BLOCKS) if n]

@@ -24,7 +24,7 @@ def _copy_docs(tmp_path: Path) -> Path:
 
 def test_every_marker_has_a_command_and_every_command_a_marker(capsys):
     assert build.main(["--list"]) == 0, capsys.readouterr().err
-    assert set(build.markers(ROOT)) == set(build.BLOCKS)
+    assert set(build.markers(ROOT)) == {m for n, b in build.BLOCKS.items() for m in b.names(n)}
 
 
 @pytest.mark.slow
@@ -62,3 +62,32 @@ def test_a_marker_without_a_command_is_an_error(tmp_path, capsys):
 def test_every_block_matches_its_command(capsys):
     """The heavy blocks too (full-length runs): what `python docs/build.py --check` does by hand."""
     assert build.main(["--check"]) == 0, capsys.readouterr().out
+
+
+def test_a_blocks_parts_and_files_come_from_its_one_run(tmp_path, monkeypatch):
+    count = tmp_path / "runs"
+    snippet = (f"import pathlib; open({str(count)!r}, 'a').write('x'); "
+               "pathlib.Path('pic.png').write_bytes(b'picture'); print('one run')")
+    block = build.Block(python=snippet, fence=False, post=lambda out, _tmp: out.upper(),
+                        parts={"full": lambda out, tmp: f"{out}, {(tmp / 'pic.png').stat().st_size} bytes"},
+                        files=(("pic.png", "docs/pic.png"),))
+    monkeypatch.setitem(build.BLOCKS, "demo", block)
+    root = tmp_path / "root"
+    (root / "docs").mkdir(parents=True)
+    (root / "README.md").write_text("<!-- build:demo -->\nold\n<!-- /build:demo -->\n")
+    (root / "docs" / "demo.md").write_text("<!-- build:demo.full -->\n<!-- /build:demo.full -->\n")
+    assert build.build(root, ["demo"], check=True) == 1 and not (root / "docs" / "pic.png").exists()
+    assert build.build(root, ["demo"], check=False) == 0
+    assert count.read_text() == "xx"  # one run per build, for the block and its part
+    assert "\nONE RUN\n" in (root / "README.md").read_text()
+    assert "\none run, 7 bytes\n" in (root / "docs" / "demo.md").read_text()
+    assert (root / "docs" / "pic.png").read_bytes() == b"picture"
+    assert build.build(root, ["demo"], check=True) == 0
+
+
+def test_a_missing_part_marker_is_an_error(tmp_path, capsys):
+    root = _copy_docs(tmp_path)
+    f = root / "docs" / "leaderboard.md"
+    f.write_text(build.MARK.sub("", f.read_text()))
+    assert build.main(["--list", "--root", str(root)]) == 2
+    assert "BLOCKS['leaderboard'] has no marker 'leaderboard.full'" in capsys.readouterr().err
