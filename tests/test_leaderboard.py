@@ -96,6 +96,30 @@ def test_tuned_gains_replace_a_controllers_table(tmp_path: Path) -> None:
     assert sweep.base.controller_for("pd").Kp == [900.0, 300.0]
 
 
+@pytest.mark.slow
+def test_a_real_tunes_tuned_toml_replaces_the_default_gains(tmp_path: Path, capsys) -> None:
+    """What `pantilt-mj tune` writes goes as is into `leaderboard --tuned`: pd runs the tuned gains."""
+    tune = tmp_path / "tune"
+    assert main(["tune", "paper", "--variant", "pd", "--trials", "2", "--duration", "0.2", "--workers", "1",
+                 "--torque-budget", "1000,1000", "--out", str(tune), "--no-progress"]) == 0, capsys.readouterr().err
+    tuned = tune / "tuned.toml"
+    assert tuned.is_file()
+    boards = {}
+    for name, extra in (("default", []), ("tuned", ["--tuned", str(tuned)])):
+        out = tmp_path / name
+        assert main(["leaderboard", "--controllers", "no_afb,pd", "--scenarios", "paper", "--seeds", "2",
+                     "--duration", "0.2", "--workers", "1", "--out", str(out), "--no-progress", *extra]) == 0, \
+            capsys.readouterr().err
+        boards[name] = json.loads((out / "leaderboard.json").read_text())
+    row = {k: next(r for r in b["overall"] if r["controller"] == "pd") for k, b in boards.items()}
+    assert row["default"]["tuned"] is None and row["tuned"]["tuned"] == str(tuned)
+    assert f"| {tuned} |" in (tmp_path / "tuned" / "leaderboard.md").read_text()
+    means = {k: b["per_scenario"]["paper"]["pd"]["means"] for k, b in boards.items()}
+    assert means["tuned"]["pan_rms_e_deg"] != means["default"]["pan_rms_e_deg"]
+    ref = {k: b["per_scenario"]["paper"]["no_afb"]["means"] for k, b in boards.items()}
+    assert ref["tuned"] == ref["default"]  # only pd's table changed
+
+
 @pytest.mark.parametrize("flags, msg", [
     (["--controllers", "afb,pdd"], "--controllers: unknown controller 'pdd'"),
     (["--controllers", "afb,,pd"], "--controllers: a comma-separated list of names"),
