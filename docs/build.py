@@ -155,6 +155,35 @@ def _board_full(_stdout: str, tmp: Path) -> str:
     return re.sub(r"^## ", "### ", text, flags=re.M).rstrip("\n")
 
 
+def _sweep_tables(store: str, a: str, b: str) -> Callable[[str, Path], str]:
+    """Two Markdown tables from a sweep's ``report.json``: every metric of ``a`` over ``b``, then the RMS-e
+    ratio at each value of each swept key, with both variants' pan means (keys by pan spread, largest first)."""
+    def post(_stdout: str, tmp: Path) -> str:
+        import json
+
+        from pantilt_mj.sweep.report import metric_label
+
+        rep = json.loads((tmp / store / "report.json").read_text())
+        out = [f"| {a} / {b} | n | method | ratio | 95 % CI | win | mean {a} | mean {b} |",
+               "|---|---:|---|---:|---|---:|---:|---:|"]
+        for m, x in rep["pairs"][a][b].items():
+            label = metric_label(m).replace("|", "\\|")  # a pipe would end the Markdown cell
+            out.append(f"| {label} | {x['n']} | {x['method']} | {_num(x['ratio'])} | {_interval(x['ci'])} | "
+                       f"{_num(x['win_rate'], 2)} | {_num(x['mean_a'], 4)} {x['unit']} | {_num(x['mean_b'], 4)} "
+                       f"{x['unit']} |")
+        keys = rep["sensitivity"][a][b]
+        out += ["", f"| swept key (spread pan / tilt) | value | n | pan RMS e ratio | tilt | pan RMS e {a} / {b} |",
+                "|---|---:|---:|---:|---:|---:|"]
+        for k in sorted(keys, key=lambda k: -(keys[k]["pan_rms_e_deg"]["spread"] or 0)):
+            pan, tilt = keys[k]["pan_rms_e_deg"], keys[k]["tilt_rms_e_deg"]
+            for i, (lp, lt) in enumerate(zip(pan["levels"], tilt["levels"])):
+                name = f"{k} ({_num(pan['spread'])} / {_num(tilt['spread'])})" if i == 0 else ""
+                out.append(f"| {name} | {lp['value']:g} | {lp['n']} | {_num(lp['ratio'])} | {_num(lt['ratio'])} | "
+                           f"{_num(lp['mean_a'], 4)} / {_num(lp['mean_b'], 4)} {lp['unit']} |")
+        return "\n".join(out)
+    return post
+
+
 #: the board docs/leaderboard.md documents: 10 controllers x 4 scenarios x 4 seeds, 3 periods per run
 LEADERBOARD = ("leaderboard", "--scenarios", "paper,noisy_encoder,payload_step,periodic_disturbance",
                "--seeds", "4", "--duration", "18.85", "--workers", "2", "--out", "{tmp}/board")
@@ -178,6 +207,10 @@ BLOCKS: dict[str, Block] = {
     "plant": Block(argv=("plant",), light=True),
     "leaderboard": Block(argv=LEADERBOARD, fence=False, post=_board_compact, parts={"full": _board_full},
                          files=(("board/leaderboard.png", "docs/leaderboard.png"),)),
+    "sweep-observer": Block(argv=("sweep", "observer", "--out", "{tmp}/obs", "--workers", "2", "--no-progress"),
+                            fence=False, post=_sweep_tables("obs", "afb", "no_afb"),
+                            files=(("obs/heatmap_afb_over_no_afb_observer.eps1_observer.eps2.png",
+                                    "docs/sweep_observer.png"),)),
     "paper-tables": Block(argv=("compare", "paper", "--no-record", "--out", "{tmp}"),
                           select=(r"^Table 1\.", r"^wrote ")),
 }
