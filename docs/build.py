@@ -111,6 +111,81 @@ def _disturbance_table(rows: list[tuple[str, str]], scenario: str) -> Callable[[
     return post
 
 
+def _accel_source_table(stdout: str, tmp: Path) -> str:
+    """The printed law (with and without the Ĵ projection), no-AFB and the desired reading with q̂̈ from the CHGO
+    and from the ideal sensor: the sweep's rows (``{tmp}/s``), final Ĵ over the axis inertia ``linear`` reports."""
+    import json
+
+    from pantilt_mj.sweep.store import read_rows
+
+    lin = subprocess.run([sys.executable, "-m", "pantilt_mj.cli", "linear", "accel_sensor", "--variant", "afb",
+                          "--json", "--out", str(tmp / "lin")], capture_output=True, text=True)
+    if lin.returncode != 0:
+        raise BuildError(f"pantilt-mj linear accel_sensor: exit {lin.returncode}: {lin.stderr.strip()}")
+    axes = json.loads(lin.stdout)["axes"]
+    M = {ax: axes[ax]["J_total_kgm2"] for ax in ("pan", "tilt")}
+    rows = {(r["variant"], json.loads(r["sensing.acceleration"])): r for r in read_rows(tmp / "s").to_pylist()}
+
+    def pair(r: dict, metric: str, f: str = ".3f", scale: bool = False) -> str:
+        v = [r[f"{ax}_{metric}"] / (M[ax] if scale else 1.0) if r[f"{ax}_{metric}"] is not None else None
+             for ax in ("pan", "tilt")]
+        return "—" if None in v else " / ".join(format(x, f) for x in v)
+
+    out = ["| q̂̈ from | variant | RMS e, deg | RMS τ, N·m | chatter τ, N·m | final Ĵ ÷ (J + D_jj) |",
+           "|---|---|---|---|---|---|"]
+    for src in ("observer", "sensor"):
+        for v, what in (("afb", "printed law"), ("afb_projected", "printed law, Ĵ ≤ 0.7 (J + D_jj)")):
+            r = rows[(v, src)]
+            out.append(f"| {src} | {what} | {pair(r, 'rms_e_deg')} | {pair(r, 'rms_tau', '.2f')} "
+                       f"| {pair(r, 'chatter_tau', '.2f')} | {pair(r, 'J_hat', '.2f', True)} |")
+    for v, what in (("no_afb", "no AFB"), ("afb_desired", "desired-compensation reading")):
+        r = rows[(v, "observer")]
+        out.append(f"| either | {what} | {pair(r, 'rms_e_deg')} | {pair(r, 'rms_tau', '.2f')} "
+                   f"| {pair(r, 'chatter_tau', '.2f')} | {pair(r, 'J_hat', '.2f', True)} |")
+    return "\n".join(out)
+
+
+def _frequency_tables(stdout: str, tmp: Path) -> str:
+    """Per axis, each variant's disturbance-only RMS e (deg), its ratio over PD in brackets and its
+    disturbance-only RMS τ (N·m), at each frequency of the sweep's rows (``{tmp}/s``)."""
+    from pantilt_mj.sweep.store import read_rows
+
+    rows = read_rows(tmp / "s").to_pylist()
+    hz = sorted({r["disturbance_hz"] for r in rows})
+    by = {(r["variant"], r["disturbance_hz"]): r for r in rows}
+    names = (("pd", "PD"), ("afb_classic", "PD + classic AFB"), ("no_afb", "hybrid, no AFB"),
+             ("afb_desired", "hybrid, AFB W(q̇d, q̈d)"), ("computed_torque", "computed torque"), ("dob", "DOB"))
+    out = []
+    for ax in ("pan", "tilt"):
+        out += [f"| {ax} | " + " | ".join(f"{f:g} Hz" for f in hz) + " |", "| --- |" + " --- |" * len(hz)]
+        for v, what in names:
+            cells = []
+            for f in hz:
+                r, b = by[(v, f)], by[("pd", f)]
+                e, tau = r[f"{ax}_disturbance_rms_e_deg"], r[f"{ax}_disturbance_rms_tau"]
+                cells.append(f"{e:.4f} ({e / b[f'{ax}_disturbance_rms_e_deg']:.2f}) {tau:.2f}")
+            out.append(f"| {what} | " + " | ".join(cells) + " |")
+        out.append("")
+    return "\n".join(out).rstrip("\n")
+
+
+#: the critical Ĵ ÷ (J + D_jj) of the printed law for each acceleration source (``linear``'s model, memory left
+#: out), and with q̂ and q̂̇ exact too (the observer's matrices dropped: the model's figure, not a scenario)
+_ACCEL_CRITICAL = """
+from dataclasses import replace
+from pantilt_mj.analysis.linear import axis_loops, critical_J
+from pantilt_mj.scenario.schema import load_scenario
+from pantilt_mj.library import resolve_scenario
+axes = axis_loops(load_scenario(resolve_scenario("accel_sensor")), "afb", 0.0)
+rows = [("the CHGO's q̂̈ (ε2 = 15 ms)", dict(acc_source="observer")),
+        ("the ideal sensor's (one tick)", dict(acc_source="sensor")),
+        ("the ideal sensor's, q̂ and q̂̇ exact too (model only)", dict(acc_source="sensor", Ad=None, Bd=None))]
+print("| q̂̈ from | pan | tilt |")
+print("|---|---|---|")
+for what, kw in rows:
+    print(f"| {what} | " + " | ".join(f"{critical_J(replace(ax, **kw), upto=3.0) / ax.M:.3f}" for ax in axes) + " |")
+"""
+
 #: every generated block in the docs; the README's and docs' markers name these
 BLOCKS: dict[str, Block] = {
     "answer": Block(argv=("compare", "ablation", "--no-record", "--out", "{tmp}"), fence=False,
@@ -126,6 +201,11 @@ BLOCKS: dict[str, Block] = {
                                                   ("dob", "a disturbance observer"),
                                                   ("computed_torque", "computed torque")],
                                                  "sine_disturbance")),
+    "accel-source": Block(argv=("sweep", "accel_source", "--workers", "1", "--no-progress", "--out",
+                                "{tmp}/s"), fence=False, post=_accel_source_table),
+    "disturbance-frequency": Block(argv=("sweep", "disturbance_frequency", "--workers", "1", "--no-progress",
+                                         "--out", "{tmp}/s"), fence=False, post=_frequency_tables),
+    "accel-critical": Block(python=_ACCEL_CRITICAL, fence=False, light=True),
     "estimators": Block(argv=("estimators",), light=True),
     "plant": Block(argv=("plant",), light=True),
     "paper-tables": Block(argv=("compare", "paper", "--no-record", "--out", "{tmp}"),
