@@ -257,10 +257,10 @@ def make_blueprint(roots: Sequence[str], joints: Sequence[str], model: mujoco.Mj
                 )
         if views:
             tabs.append(rrb.Grid(*views, grid_columns=len(joints), name=tab))
-    eye = _eye(model, view_aspect(len(roots)))
     left = [
-        rrb.Spatial3DView(name=f"3D · {r} (ghost: desired)", origin=f"/{r}/world", contents="$origin/**",
-                          eye_controls=eye)
+        rrb.Spatial3DView(
+            name=f"3D · {r} (ghost: desired)", origin=f"/{r}/world", contents="$origin/**", eye_controls=_eye(model, view_aspect(len(roots)))
+        )
         for r in roots
     ]
     left.append(rrb.TextLogView(name="events", origin="/", contents=[f"/{r}/events/**" for r in roots]))

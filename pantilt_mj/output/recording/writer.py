@@ -348,15 +348,14 @@ class Recorder:
                     self._flush(r)
                 except Exception:  # noqa: BLE001 - keep what was logged; the file must still close
                     status = f"{status}; last rows not logged"
+            if self._extents:  # the layout again, with y ranges from the data; a live viewer keeps its own
+                self._rec.send_blueprint(make_blueprint(self.roots, self._joints, self.model, self._duration,
+                                                        self._signals.values(), self._extents),
+                                         make_active=not self._live)
             self._rec.send_property("status", any_values({"status": status}))
         finally:
             try:
                 self._rec.flush()
-                if self._extents:  # the layout again, with y ranges from the data, once the writer took the rest
-                    self._rec.send_blueprint(make_blueprint(self.roots, self._joints, self.model, self._duration,
-                                                            self._signals.values(), self._extents),
-                                             make_active=not self._live)  # a live viewer keeps its own
-                    self._rec.flush()
             except RuntimeError as exc:  # the file writer stopped: a full disk or a file size limit
                 self._rec.disconnect()
                 if not self._direct:
