@@ -194,9 +194,6 @@ class Recorder:
         self._duration = duration
         # every root's controller signals, in order of first sight (a record's new ones re-send the blueprint)
         self._signals: dict[str, Signal] = {s.name: s for s in signals}
-        # (panel key, joint) -> the smallest and largest value logged, over roots and lines: the y ranges of
-        # the blueprint sent on close
-        self._extents: dict[tuple[str, str], tuple[float, float]] = {}
         self._kin = Kinematics(model)
         self._joints = self._kin.joint_names
         self._paths = body_paths(model)
@@ -317,7 +314,6 @@ class Recorder:
                 indexes=idx,
                 columns=rr.Scalars.columns(scalars=np.zeros(len(t))),
             )
-            self._widen("error_deg", joint, np.zeros(1))  # the markers sit at 0
 
     def finish(self, metrics: Mapping[str, Any] | None = None) -> Path:
         """Log ``metrics`` as a recording property, finalise and rename the file; return its path."""
@@ -348,10 +344,6 @@ class Recorder:
                     self._flush(r)
                 except Exception:  # noqa: BLE001 - keep what was logged; the file must still close
                     status = f"{status}; last rows not logged"
-            if self._extents:  # the layout again, with y ranges from the data; a live viewer keeps its own
-                self._rec.send_blueprint(make_blueprint(self.roots, self._joints, self.model, self._duration,
-                                                        self._signals.values(), self._extents),
-                                         make_active=not self._live)
             self._rec.send_property("status", any_values({"status": status}))
         finally:
             try:
@@ -521,20 +513,10 @@ class Recorder:
                         indexes=idx,
                         columns=rr.Scalars.columns(scalars=np.ascontiguousarray(vals[:, j], dtype=float)),
                     )
-                    self._widen(panel.key, joint, vals[:, j])
         if display_mask.any():
             self._send_poses(root, t[display_mask], fields["q"][display_mask], fields["q_des"][display_mask])
         st.rows_logged += stop - start
         st.last_t = float(t[-1])
-
-    def _widen(self, key: str, joint: str, values: np.ndarray) -> None:
-        """Take the finite ``values`` of one view into its extent."""
-        finite = values[np.isfinite(values)]
-        if finite.size == 0:
-            return
-        lo, hi = float(finite.min()), float(finite.max())
-        old = self._extents.get((key, joint))
-        self._extents[key, joint] = (min(lo, old[0]), max(hi, old[1])) if old else (lo, hi)
 
     def _send_poses(self, root: str, t: np.ndarray, q: np.ndarray, q_des: np.ndarray) -> None:
         paths = self._paths
