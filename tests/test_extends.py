@@ -21,6 +21,7 @@ CLI = [sys.executable, "-m", "pantilt_mj.cli"]
 MINE = PD.format(kp=[820.0, 182.0], kd=[41.0, 13.0])  # a user's PD (tests/test_user_controllers.py)
 
 
+@pytest.mark.slow  # a compare subprocess of the paper's variants
 def test_three_lines_run_the_papers_variants_and_the_users(tmp_path: Path) -> None:
     (tmp_path / "mine.py").write_text(MINE)
     (tmp_path / "mine.toml").write_text('extends = "paper"\n[variants.mine]\ncontroller = { kind = "mine:C" }\n')

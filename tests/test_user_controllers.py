@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from marks import slow_but_the_first
 
 from pantilt_mj.control.hybrid import G_TAUMAX
 from pantilt_mj.errors import ScenarioError
@@ -52,6 +53,7 @@ def _coll(name: str) -> str:
             '[variants.mine]\ncontroller = { kind = "ctrl:C" }\n')
 
 
+@pytest.mark.slow  # two compare subprocesses
 def test_same_named_modules_in_two_folders_each_run_their_own(tmp_path: Path) -> None:
     """`compare f1/coll1.toml f2/coll2.toml`, each folder with its own ctrl.py defining C: each scenario gets its
     own controller's figures (the second file used to get the first's cached module)."""
@@ -140,13 +142,13 @@ def test_the_class_is_built_once_per_run(tmp_path: Path, monkeypatch: pytest.Mon
     assert mod.BUILT == [1]
 
 
-@pytest.mark.parametrize("body, status, reason", [
+@pytest.mark.parametrize("body, status, reason", slow_but_the_first([
     ('        if k == 50:\n            raise ZeroDivisionError("boom")\n        return np.zeros(2)',
      "failed", "controller fault at tick 50: ZeroDivisionError: boom"),
     ("        return np.zeros(3)", "failed", "controller fault at tick 0: step returned shape (3,), expected (2,)"),
     ("        return np.full(2, np.nan if k >= 30 else 0.0)", "diverged",
      "controller fault at tick 30: step returned a non-finite"),
-])
+]))
 def test_a_raising_step_is_a_failure_with_its_traceback(tmp_path: Path, body: str, status: str, reason: str) -> None:
     (tmp_path / "bad.py").write_text(
         "import numpy as np\n\nclass C:\n    reads_acceleration = False\n\n    def __init__(self, ctx):\n"
@@ -307,6 +309,7 @@ def test_sweeps_record_user_code_count_failures_and_refuse_a_changed_module(
     assert len(err.splitlines()) == 1 and f"the controller module {ctrl} changed since the sweep started" in err
 
 
+@pytest.mark.slow  # two run subprocesses, the first compiling the entry
 def test_the_compiled_example_runs_from_a_copy_and_a_second_process_loads_its_cached_entry(tmp_path: Path) -> None:
     for f in ("compiled_controller.py", "compiled_controller.toml"):
         (tmp_path / f).write_bytes((ROOT / "examples" / f).read_bytes())
