@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -25,16 +25,16 @@ from .control.base import (KIND_USER, KINDS, BaselineLaw, ControllerContext, Use
 from .plant.dynamics import PlantParams, inertia
 from .control.hybrid import G_ALPHA, HybridLaw, LawConfig, gain_check
 from .sim.loop import ClosedLoop, RunResult
-from .sim.metrics import compute_metrics, disturbance_metrics, signal_metrics, window_metrics
+from .sim.metrics import DisturbancePair, MetricsStream
 from .sensing.observer import CascadedHGO, ObserverConfig
 from .plant.model import Plant, cogging_params, load_model, read_params, torque_limits
 from .sim.record import Record
 from .scenario.schema import Scenario, wrap
 from .trajectory import PaperTrajectory
 
-__all__ = ["VariantRun", "RunInterrupted", "build_loop", "nominal_params", "run_variant", "finish_variant",
-           "compare_summary", "undisturbed", "attribution", "evaluate_checks", "PAPER_TABLES", "REPORT_CRITERIA",
-           "ATTRIBUTION_CRITERIA"]
+__all__ = ["VariantRun", "RunInterrupted", "build_loop", "run_ticks", "run_seconds", "MAX_TICKS", "WINDOW_SECONDS",
+           "nominal_params", "run_variant", "finish_variant", "compare_summary", "undisturbed", "attribution",
+           "evaluate_checks", "PAPER_TABLES", "REPORT_CRITERIA", "ATTRIBUTION_CRITERIA"]
 
 #: the criteria of every compare.json ratio, per axis (the rows of the paper's Tables 1-2)
 REPORT_CRITERIA = ("worst_e_deg", "rms_e_deg", "rms_tau")
@@ -59,7 +59,8 @@ class VariantRun:
     loop: ClosedLoop
 
     @property
-    def record(self) -> Record:
+    def record(self) -> Record | None:
+        """The whole run's record (None when it ran with ``keep_record=False``)."""
         return self.result.record
 
 
@@ -67,22 +68,60 @@ def _trajectory(sc: Scenario) -> PaperTrajectory:
     return PaperTrajectory(start=sc.trajectory.start)
 
 
+#: ticks the float tick times k·dt (and MuJoCo's clock) count exactly: a longer run is refused
+MAX_TICKS = 1 << 53
+#: simulated seconds per window of a run that does not keep its record (ClosedLoop.window_ticks)
+WINDOW_SECONDS = 2.0
+
+
+def run_ticks(sc: Scenario, duration: float | None = None) -> int:
+    """Control ticks of a run of ``duration`` s (default the scenario's); UserError when not positive
+    or beyond :data:`MAX_TICKS`."""
+    dt = 1.0 / sc.simulation.control_rate
+    T_run = sc.simulation.duration if duration is None else duration
+    if not T_run > 0:
+        raise UserError(f"--duration: must be positive, got {T_run}")
+    ticks = T_run / dt + 1e-9
+    if not ticks < MAX_TICKS:
+        raise UserError(f"--duration: {T_run:g} s is {ticks:.3g} control ticks, beyond the 2**53 a float tick "
+                        f"count holds exactly (at most {MAX_TICKS * dt:.4g} s at {sc.simulation.control_rate:g} Hz)")
+    return int(np.floor(ticks))
+
+
+#: simulated seconds per wall-clock second of the paper scenario on this 2-core machine (bench_loop.py),
+#: for the estimate a long run prints before it starts
+SIM_PER_WALL = {"compiled": 60.0, "python": 8.0}
+
+
+def run_seconds(duration: float, engine: str) -> float:
+    """About how long (wall-clock s) one run of ``duration`` simulated seconds takes on ``engine``."""
+    return duration / SIM_PER_WALL.get(engine, SIM_PER_WALL["python"])
+
+
+def _desired_sampler(traj: PaperTrajectory, dt: float) -> Callable[[int, int], np.ndarray]:
+    """q_d, q̇_d, q̈_d of ticks k0..k1-1, shape (k1 - k0, 3, n) (a ClosedLoop sampler)."""
+    def desired(k0: int, k1: int) -> np.ndarray:
+        s = traj.sample(np.arange(k0, k1) * dt)
+        return np.stack([s.q, s.qd, s.qdd], axis=1)
+    return desired
+
+
 def build_loop(sc: Scenario, variant: str, seed: int | None = None, duration: float | None = None,
-               on_chunk: Callable[[Record, int, int], None] | None = None, user_code: bool = True) -> ClosedLoop:
-    """The closed loop a scenario describes for one variant (nothing is run). ``user_code=False``: a user's
-    controller module is located but not imported, a zero-torque stand-in takes its place (``validate``)."""
+               on_chunk: Callable[[Record, int, int], None] | None = None, user_code: bool = True,
+               keep_record: bool = True) -> ClosedLoop:
+    """The closed loop a scenario describes for one variant (nothing is run, nothing sampled). ``user_code=False``:
+    a user's controller module is located but not imported, a zero-torque stand-in takes its place (``validate``).
+
+    ``keep_record``: the loop keeps the whole run's record (one window); else it runs in windows of
+    :data:`WINDOW_SECONDS`, its memory bounded whatever the duration (its sinks see every window).
+    """
     try:
         model = load_model(sc.model_path(), sc.plant.overrides())
         plant = Plant(model)
         believed = nominal_params(sc)
         traj = _trajectory(sc)
         dt = 1.0 / sc.simulation.control_rate
-        T_run = sc.simulation.duration if duration is None else duration
-        if not T_run > 0:
-            raise UserError(f"--duration: must be positive, got {T_run}")
-        ticks = int(np.floor(T_run / dt + 1e-9))
-        s = traj.sample(np.arange(ticks) * dt)
-        desired = np.ascontiguousarray(np.stack([s.q, s.qd, s.qdd], axis=1))
+        ticks = run_ticks(sc, duration)
         v = sc.variants[variant]
         cc = sc.controller_for(variant)
         enc_kw = {k: x for k, x in sc.encoder.model_dump(exclude={"side"}).items() if x is not None}
@@ -94,7 +133,8 @@ def build_loop(sc: Scenario, variant: str, seed: int | None = None, duration: fl
         acc = AccelSensor(AccelSensorConfig(**sc.sensing.config_kwargs()), n=2, dt=dt, seed=seed)
         obs = CascadedHGO(obs_cfg, n=2, dt=dt)
         actions, dist = compile_events(sc.events, plant, enc, ticks, dt, seed, traj.period)
-        loop = ClosedLoop(model=model, encoder=enc, observer=obs, law=law, desired=desired,
+        loop = ClosedLoop(model=model, encoder=enc, observer=obs, law=law, desired=_desired_sampler(traj, dt),
+                          ticks=ticks, window_ticks=None if keep_record else int(round(WINDOW_SECONDS / dt)),
                           control_dt=dt, on_chunk=on_chunk, disturbance=dist, actions=actions,
                           noise_always=needs_noise(sc.events), plant=plant,
                           reference_period=traj.period, encoder_side=sc.encoder.side,
@@ -193,29 +233,43 @@ def undisturbed(sc: Scenario) -> Scenario | None:
 
 
 def run_variant(sc: Scenario, variant: str, seed: int | None = None, duration: float | None = None,
-                on_chunk: Callable[[Record, int, int], None] | None = None, paired: bool = True) -> VariantRun:
-    """Build and run one variant; KeyboardInterrupt propagates (``loop.result`` holds the partial run).
+                on_chunk: Callable[[Record, int, int], None] | None = None, paired: bool = True,
+                keep_record: bool = True, sinks: Sequence[Callable[[Record], None]] = ()) -> VariantRun:
+    """Build and run one variant; Ctrl-C raises :class:`RunInterrupted` with the partial run.
+
+    ``keep_record`` (:func:`build_loop`): False runs in bounded memory, ``VariantRun.record`` is then None
+    and ``sinks`` (each window of the record, :class:`~pantilt_mj.sim.loop.ClosedLoop`) are how the record
+    leaves the run; the metrics are accumulated the same way either way (:class:`MetricsStream`).
 
     With torque-disturbance events (and ``paired``), the undisturbed twin (:func:`undisturbed`, same seed,
-    variant and duration) is run after it and each axis' metrics gain the ``disturbance`` block
-    (:func:`pantilt_mj.sim.metrics.disturbance_metrics`). Ctrl-C during the twin gives the finished run
+    variant and duration, run the same way) is run after it and each axis' metrics gain the ``disturbance``
+    block (:class:`pantilt_mj.sim.metrics.DisturbancePair`). Ctrl-C during the twin gives the finished run
     without the block.
     """
-    vr = _run_once(sc, variant, seed, duration, on_chunk)
     twin = undisturbed(sc) if paired else None
-    if twin is not None:
+    if twin is None:
+        return _run_once(sc, variant, seed, duration, on_chunk, keep_record, sinks)
+    pair = DisturbancePair(2)
+    try:
+        vr = _run_once(sc, variant, seed, duration, on_chunk, keep_record, (*sinks, pair.disturbed))
         try:
-            base = _run_once(twin, variant, seed, duration, None)
+            _run_once(twin, variant, seed, duration, None, keep_record, (pair.undisturbed,))
         except KeyboardInterrupt:
             raise RunInterrupted(vr) from None
-        for ax, block in disturbance_metrics(vr.record, base.record).items():
-            vr.metrics["axes"][ax]["disturbance"] = block
+    finally:
+        pair.close()
+    for ax, block in pair.axes().items():
+        vr.metrics["axes"][ax]["disturbance"] = block
     return vr
 
 
 def _run_once(sc: Scenario, variant: str, seed: int | None, duration: float | None,
-              on_chunk: Callable[[Record, int, int], None] | None) -> VariantRun:
-    loop = build_loop(sc, variant, seed, duration, on_chunk)
+              on_chunk: Callable[[Record, int, int], None] | None, keep_record: bool,
+              sinks: Sequence[Callable[[Record], None]]) -> VariantRun:
+    loop = build_loop(sc, variant, seed, duration, on_chunk, keep_record=keep_record)
+    stream = MetricsStream(loop.n, loop.control_dt, loop.reference_period, loop.law.torque_limit,
+                           t_from=min((e.start for e in sc.events), default=0.0))
+    loop.sinks = (stream, *sinks)
     seed = sc.simulation.seed if seed is None else seed
     q0 = None if sc.plant.q0 is None else np.asarray(sc.plant.q0)
     t0 = time.perf_counter()
@@ -225,9 +279,9 @@ def _run_once(sc: Scenario, variant: str, seed: int | None, duration: float | No
         wall = time.perf_counter() - t0
         if getattr(loop, "result", None) is None:
             raise
-        raise RunInterrupted(finish_variant(sc, variant, seed, loop, loop.result, wall)) from None
+        raise RunInterrupted(finish_variant(sc, variant, seed, loop, loop.result, wall, stream)) from None
     wall = time.perf_counter() - t0
-    return finish_variant(sc, variant, seed, loop, loop.result, wall)
+    return finish_variant(sc, variant, seed, loop, loop.result, wall, stream)
 
 
 class RunInterrupted(KeyboardInterrupt):
@@ -239,11 +293,10 @@ class RunInterrupted(KeyboardInterrupt):
 
 
 def finish_variant(sc: Scenario, variant: str, seed: int, loop: ClosedLoop, result: RunResult,
-                   wall: float) -> VariantRun:
-    """Metrics of a (possibly partial) run."""
+                   wall: float, stream: MetricsStream) -> VariantRun:
+    """Metrics of a (possibly partial) run, from the stream that saw its record."""
     true = loop.true_params
-    m = compute_metrics(result.record, loop.reference_period, np.asarray(true.J), np.asarray(true.Fs),
-                        loop.law.torque_limit)
+    m = stream.metrics(np.asarray(true.J), np.asarray(true.Fs))
     v = sc.variants[variant]
     kind = sc.controller_for(variant).kind
     hybrid = isinstance(loop.law, HybridLaw)
@@ -258,7 +311,7 @@ def finish_variant(sc: Scenario, variant: str, seed: int, loop: ClosedLoop, resu
         "reads_acceleration": reads_acc,
         # deprecated (one release; read "signals"): the meaning of the controller's first signal
         "theta_hat_signal": KINDS[kind].signal if kind in KINDS else "unused (NaN)",
-        "signals": signal_metrics(result.record),
+        "signals": stream.signals(),
         "seed": seed,
         "status": result.status,
         "reason": result.reason,
@@ -267,7 +320,7 @@ def finish_variant(sc: Scenario, variant: str, seed: int, loop: ClosedLoop, resu
         "gain_check_33": gain_check(loop.law.config).to_dict() if hybrid else None,
         "events": event_records(sc),
         # the criteria from the first event on (the whole run without events): what the stress did
-        "from_first_event": window_metrics(result.record, min((e.start for e in sc.events), default=0.0)),
+        "from_first_event": stream.window(),
         "version": __version__,
         "timing": {"wall_s": wall, "sim_per_wall": (m["t_end"] or 0.0) / wall if wall > 0 else None,
                    "engine": loop.engine},

@@ -23,7 +23,7 @@ def _read(cfg: AccelSensorConfig, raw: np.ndarray, dt: float = 1e-3, seed: int =
     est = np.zeros((3, 1))
     out = []
     for k, a in enumerate(raw):
-        accel_read(k, np.array([a]), np.array([0]), s.params, s.state, noise, est)
+        accel_read(k, k, np.array([a]), np.array([0]), s.params, s.state, noise, est)
         out.append(est[2, 0])
     return np.array(out)
 

@@ -132,6 +132,7 @@ def test_computed_torque_exact_model_beats_pd_by_100x(tmp_path: Path) -> None:
 def _setpoint_run(sc: object, variant: str, q0: np.ndarray) -> object:
     loop = build_loop(sc, variant)
     loop.true_state = True
+    loop.desired = loop.desired(0, loop.ticks)  # the sampler's samples as an array, to edit
     loop.desired[:, 0, :] = 0.3
     loop.desired[:, 1:, :] = 0.0
     return loop, loop.run(q0)
@@ -162,6 +163,8 @@ def test_dob_rejects_a_torque_step_with_its_q_filter_time_constant(tmp_path: Pat
                    + _variants(["dob"]))
     loop = build_loop(sc, "dob")
     loop.true_state = True
+    loop.desired = loop.desired(0, loop.ticks)  # the samplers' samples as arrays, to edit
+    loop.disturbance = loop.disturbance(0, loop.ticks)
     loop.desired[:, 0, :] = loop.desired[0, 0]
     loop.desired[:, 1:, :] = 0.0
     k0 = 500
@@ -191,6 +194,8 @@ def _afb_loops(tmp_path: Path, duration: float) -> dict[str, object]:
     loops = {v: build_loop(sc, v) for v in sc.variants}
     for loop in loops.values():
         loop.true_state = True
+        loop.desired = loop.desired(0, loop.ticks)  # the samplers' samples as arrays, to edit
+        loop.disturbance = loop.disturbance(0, loop.ticks)
     g = loops["afb"].law.gains
     g[3] = 0.5 * g[4]  # baselines.B_KA = J_n/2 (B_JN)
     return loops

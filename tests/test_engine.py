@@ -203,6 +203,7 @@ def test_a_kernel_fault_ends_the_run_cleanly_and_alike_on_both_engines(fault, ca
         sc.simulation.engine = e
         loop = build_loop(sc, "afb", duration=0.3)
         if fault == "nan_desired":
+            loop.desired = loop.desired(0, loop.ticks)  # the sampler's samples as an array, to edit
             loop.desired[120:] = np.nan
         else:
             loop.actions = [Action(tick=120, apply=cpr_zero)]

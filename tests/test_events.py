@@ -21,6 +21,11 @@ TWO_PI = 2.0 * math.pi
 ENGINES = pytest.mark.parametrize("engine", ["compiled", "python"])
 
 
+def _dist(loop):
+    """The disturbance torque of the whole run, (ticks, n)."""
+    return loop.disturbance(0, loop.ticks)
+
+
 def scenario(events, duration=1.0, engine="compiled", **sections):
     sc = Scenario(simulation={"duration": duration, "engine": engine}, events=events, **sections)
     sc.name = "t"
@@ -50,7 +55,7 @@ def test_step_applies_at_its_tick_and_restores_the_old_value_at_end():
 
 def test_event_falls_on_the_first_tick_at_or_after_its_time():
     sc = scenario([{"kind": "torque_step", "joint": "pan", "value": 1.0, "start": 0.1005, "end": 0.2}])
-    d = build_loop(sc, "afb").disturbance
+    d = _dist(build_loop(sc, "afb"))
     assert d[100, 0] == 0.0 and d[101, 0] == 1.0 and d[199, 0] == 1.0 and d[200, 0] == 0.0
 
 
@@ -152,7 +157,7 @@ def test_torque_disturbances_compile_into_the_array():
         {"kind": "torque_pulse", "joint": "tilt", "value": 3.0, "start": 0.5, "width": 0.05},
         {"kind": "torque_step", "joint": "tilt", "value": -1.0, "start": 2.5},
     ], duration=3.0)
-    d = build_loop(sc, "afb").disturbance
+    d = _dist(build_loop(sc, "afb"))
     t = np.arange(3000) * 1e-3
     want = 2.0 * np.sin(TWO_PI * t / T + 0.5) + np.where((t >= 1.0 - 1e-12) & (t < 2.0 - 1e-12),
                                                          np.sin(TWO_PI * t / 0.25), 0.0)
@@ -163,10 +168,10 @@ def test_torque_disturbances_compile_into_the_array():
 
 def test_random_torque_is_band_limited_seeded_and_exact_rms():
     ev = {"kind": "torque_random", "joint": "pan", "std": 0.7, "bandwidth": 5.0, "start": 1.0, "end": 9.0}
-    a = build_loop(scenario([ev], duration=10.0), "afb").disturbance[:, 0]
-    b = build_loop(scenario([ev], duration=10.0), "afb").disturbance[:, 0]
-    c = build_loop(scenario([ev], duration=10.0), "afb", seed=3).disturbance[:, 0]
-    own = build_loop(scenario([{**ev, "seed": 5}], duration=10.0), "afb").disturbance[:, 0]
+    a = _dist(build_loop(scenario([ev], duration=10.0), "afb"))[:, 0]
+    b = _dist(build_loop(scenario([ev], duration=10.0), "afb"))[:, 0]
+    c = _dist(build_loop(scenario([ev], duration=10.0), "afb", seed=3))[:, 0]
+    own = _dist(build_loop(scenario([{**ev, "seed": 5}], duration=10.0), "afb"))[:, 0]
     np.testing.assert_array_equal(a, b)
     assert not np.allclose(a, c) and not np.allclose(a, own)
     w = a[1000:9000]

@@ -83,6 +83,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     os.environ.setdefault("RUST_LOG", "off")  # rerun-sdk's own log lines; its errors reach us as exceptions
     if hasattr(signal, "SIGXFSZ"):  # a file size limit: get EFBIG (one-line error) rather than being killed
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    # Ctrl-C (SIGINT) ends a run with its partial results even where the parent ignores it (a job started
+    # in the background by a shell inherits SIGINT ignored, and Python then leaves it ignored)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         args = build_parser().parse_args(argv)
         with contextlib.ExitStack() as stack:  # the locks a command takes (common.lock), released when it ends

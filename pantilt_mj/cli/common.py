@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING
 
 from ..errors import UserError
 from ..names import shown
-from ..output.files import Outputs
+from ..output.files import DEFAULT_CONNECT_TIMEOUT, Outputs
 from ..output.lock import Lock
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -148,7 +148,7 @@ def preflight(sc, variants: Sequence[str], args: argparse.Namespace) -> None:  #
 
     check_duration(args, sc)
     for v in variants:
-        build_loop(sc, v, seed=args.seed, duration=args.duration)
+        build_loop(sc, v, seed=args.seed, duration=args.duration, keep_record=False)  # checks, allocates little
 
 
 def check_viewer_flags(args: argparse.Namespace) -> None:
@@ -171,6 +171,11 @@ def check_viewer_flags(args: argparse.Namespace) -> None:
             port = None
         if parts.scheme not in ("rerun", "rerun+http", "rerun+https") or not parts.hostname or port is None:
             raise UserError(f"--connect: not a Rerun viewer URL like rerun+http://127.0.0.1:9876/proxy, got {url!r}")
+        from ..output.recording import viewer_problem
+
+        problem = viewer_problem(url, args.connect_timeout)
+        if problem:
+            raise UserError(f"--connect: the viewer {problem} (--connect-timeout S waits longer)")
 
 
 def exit_for(status: str) -> int:
@@ -214,7 +219,8 @@ def recorder(args: argparse.Namespace, sc, outputs: Outputs, path: Path, roots: 
                    true_params={"J": _np.asarray(true.J), "Fs": _np.asarray(true.Fs)},
                    spawn=live, connect=connect, target=path,
                    duration=args.duration or sc.simulation.duration,
-                   chunk_seconds=0.1 if (live or connect) else 2.0)
+                   chunk_seconds=0.1 if (live or connect) else 2.0, rate_hz=sc.recording.rate_hz,
+                   connect_timeout=getattr(args, "connect_timeout", DEFAULT_CONNECT_TIMEOUT))
     rec.streaming = bool(live or connect)
     return rec
 
@@ -234,9 +240,11 @@ def streaming(rec) -> bool:  # noqa: ANN001
     return rec is not None and rec.streaming
 
 
-def log_to(rec, root: str):  # noqa: ANN001, ANN202
-    """While streaming to a viewer, log each ~0.1 s chunk as the loop produces it."""
-    return (lambda record, a, b: rec.log_chunk(root, record, a, b)) if streaming(rec) else None
+def log_to(rec, root: str, always: bool = False):  # noqa: ANN001, ANN202
+    """While streaming to a viewer (or ``always``: a run that keeps no record), log each ~0.1 s chunk as the
+    loop produces it."""
+    return (lambda record, a, b: rec.log_chunk(root, record, a, b)) if rec is not None and (
+        always or streaming(rec)) else None
 
 
 def log_run(rec, root: str, vr) -> None:  # noqa: ANN001
@@ -246,7 +254,8 @@ def log_run(rec, root: str, vr) -> None:  # noqa: ANN001
     from ..sim.events import event_spans
 
     if not streaming(rec):
-        rec.log_chunk(root, vr.record, 0, vr.record.size)  # one bulk write: cheaper than 0.1 s pieces
+        if vr.record is not None:  # None: streamed (log_to always)
+            rec.log_chunk(root, vr.record, 0, vr.record.size)  # one bulk write: cheaper than 0.1 s pieces
     rec.log_events(root, event_spans(vr.scenario))
 
 

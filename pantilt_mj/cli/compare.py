@@ -142,7 +142,8 @@ def run(args: argparse.Namespace) -> int:
                 try:
                     for v in sc.variants:
                         on_chunk = chain(progress.start(f"{sc.name} [{v}]", dt), log_to(rec, v))
-                        vr = run_variant(sc, v, seed=args.seed, duration=args.duration, on_chunk=on_chunk)
+                        vr = run_variant(sc, v, seed=args.seed, duration=args.duration, on_chunk=on_chunk,
+                                         keep_record=rec is not None)  # without a recording: bounded memory
                         progress.finish(length[sc.name])
                         runs[v] = vr
                         outputs.write_json(out / v / "metrics.json", vr.metrics)

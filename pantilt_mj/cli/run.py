@@ -5,10 +5,14 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ..output.files import Outputs
-from .common import (EXIT_INTERRUPTED, SCENARIO_HELP, add_command, check_viewer_flags, declare_recording,
-                     engine_override, exit_for, load, lock, log_run, log_to, out_top, preflight, print_status, recorder,
-                     run_flags, wrote)
+from pathlib import Path
+
+from ..errors import UserError
+from ..output.files import DEFAULT_CONNECT_TIMEOUT, Outputs
+from .common import (EXIT_INTERRUPTED, SCENARIO_HELP, SECONDS, add_command, chain, check_viewer_flags,
+                     declare_recording, engine_override, exit_for, load, lock, log_run, log_to, out_top, preflight,
+                     print_status, progress_flag, recorder, run_flags, wrote)
+from .compare import _Progress
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -21,7 +25,54 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                    help="spawn a Rerun viewer and stream while running (needs a display; the file is still written)")
     s.add_argument("--connect", metavar="URL",
                    help="also stream to a running Rerun viewer, e.g. rerun+http://127.0.0.1:9876/proxy")
+    s.add_argument("--connect-timeout", type=SECONDS, default=DEFAULT_CONNECT_TIMEOUT, metavar="S",
+                   help=f"give up when the viewer (--connect, --live) does not answer within S seconds "
+                   f"(default {DEFAULT_CONNECT_TIMEOUT:g})")
+    progress_flag(s)
     run_flags(s)
+
+
+def _headline(metrics: dict) -> str:
+    """The run's Table 1-2 figures per axis, one line."""
+    def fig(x: float | None, unit: str) -> str:
+        return "n/a" if x is None else f"{x:.4g}{unit}"
+    return "  " + "; ".join(f"{a}: RMS e {fig(x['rms_e_deg'], '°')}, worst e {fig(x['worst_e_deg'], '°')}, "
+                            f"RMS τ {fig(x['rms_tau'], ' N·m')}" for a, x in metrics["axes"].items())
+
+
+def _check_room(args: argparse.Namespace, sc, out: Path, roots: int) -> None:  # noqa: ANN001
+    """Say what a long run will cost, and refuse a recording the disk cannot hold, before anything is written."""
+    from ..output.files import room_problem
+    from ..output.recording import recording_bytes
+    from ..runner import run_seconds
+
+    duration = args.duration or sc.simulation.duration
+    size = 0 if args.no_record else recording_bytes(roots, duration, sc.simulation.control_rate, sc.recording.rate_hz)
+    wall = roots * run_seconds(duration, sc.simulation.engine)
+    if size > LARGE_RECORDING_BYTES or wall > LONG_RUN_SECONDS:
+        what = f"about {size / 1e6:,.0f} MB of recording, " if size else ""
+        print(f"{sc.name}: {duration:g} s simulated: {what}about {_span(wall)} (estimates)", file=sys.stderr)
+    if size:
+        folder = next((p for p in (out, *out.parents) if p.exists()), Path("."))
+        room = room_problem(folder, size)
+        if room:
+            raise UserError(f"--duration: a {duration:g} s recording of {sc.path} needs about {size / 1e6:,.0f} MB "
+                            f"({room}); use --no-record, a shorter --duration or a lower recording.rate_hz")
+
+
+def _span(seconds: float) -> str:
+    """A wall-clock estimate in words."""
+    if seconds < 120:
+        return f"{seconds:.0f} s"
+    if seconds < 7200:
+        return f"{seconds / 60:.0f} min"
+    if seconds < 2 * 86400:
+        return f"{seconds / 3600:.1f} h"
+    return f"{seconds / 86400 / 365.25:.3g} years" if seconds > 365 * 86400 else f"{seconds / 86400:.0f} days"
+
+
+# a run bigger or longer than these says so before it starts (bytes; wall-clock seconds)
+LARGE_RECORDING_BYTES, LONG_RUN_SECONDS = 200_000_000, 60.0
 
 
 def run(args: argparse.Namespace) -> int:
@@ -36,12 +87,18 @@ def run(args: argparse.Namespace) -> int:
     outputs.add(out / "metrics.json")
     declare_recording(outputs, out / "run.rrd", args.no_record)
     preflight(sc, [variant], args)  # builds the controller: a user's module is imported only now
+    _check_room(args, sc, out, 1)
+    duration = args.duration or sc.simulation.duration
+    progress = _Progress(duration, enabled=not args.no_progress and sys.stderr.isatty())
     with outputs:
         rec = recorder(args, sc, outputs, out / "run.rrd", ["run"], variant)
         try:
             try:
-                vr = run_variant(sc, variant, seed=args.seed, duration=args.duration, on_chunk=log_to(rec, "run"))
+                vr = run_variant(sc, variant, seed=args.seed, duration=args.duration, keep_record=False,
+                                 on_chunk=chain(log_to(rec, "run", always=True),
+                                                 progress.start(variant, 1.0 / sc.simulation.control_rate)))
             except KeyboardInterrupt as exc:
+                progress.close()
                 partial = getattr(exc, "partial", None)  # runner.RunInterrupted: the run up to Ctrl-C
                 if partial is None:
                     raise
@@ -52,16 +109,21 @@ def run(args: argparse.Namespace) -> int:
                 written = outputs.commit_partial()
                 print(f"{sc.name} [{variant}]: interrupted at t = {partial.metrics['t_end']:.3f} s; "
                       f"{wrote(written)} (previous results untouched)", file=sys.stderr)
+                print(_headline(partial.metrics), file=sys.stderr)
                 print("interrupted", file=sys.stderr)
                 return EXIT_INTERRUPTED
+            progress.close()
             outputs.write_json(out / "metrics.json", vr.metrics)
             log_run(rec, "run", vr)
             if rec is not None:
                 rec.finish(vr.metrics)
         finally:
+            progress.close()
             if rec is not None:
                 rec.close()
     print_status(sc.name, variant, vr.metrics)
+    print(_headline(vr.metrics))
     print(wrote(outputs.targets))
     return exit_for(vr.metrics["status"])
+
 

@@ -91,7 +91,7 @@ def kernel_entry(step: Callable[..., object], cache: bool = True) -> CFunc:
 
 def pack(block: np.ndarray, variant: int, arrays: dict[str, np.ndarray]) -> np.ndarray:
     """Fill the argument block (int64, ARGS_LEN) with ``variant`` and each of :data:`ARRAYS` (float64,
-    C-ordered; ``des`` may be a (3, n) stand-in: the tick puts row k of the desired motion there)."""
+    C-ordered; ``des`` may be a (3, n) stand-in: the tick puts tick k's row of the desired motion there)."""
     block[_VARIANT] = variant
     for i, name in enumerate(ARRAYS):
         a = arrays[name]

@@ -150,6 +150,10 @@ def _write_error(path: Path, exc: OSError) -> UserError:
                                              "nothing was replaced")
 
 
+#: s a viewer (``--connect``, ``--live``) has to answer before a command gives up (output.recording.viewer_problem)
+DEFAULT_CONNECT_TIMEOUT = 5.0
+
+
 def room_problem(folder: Path, nbytes: int) -> str:
     """Why about ``nbytes`` more cannot be written in ``folder``, or ``""``.
 

@@ -21,7 +21,7 @@ from pydantic_core import PydanticUndefined
 
 from ..sim import events as ev
 from .schema import (Attribution, AttributionStep, Check, Compare, Controller, Encoder, Expect, Nominal, Observer,
-                     Plant, Scenario, Sensing, Simulation, Trajectory, Variant)
+                     Plant, Recording, Scenario, Sensing, Simulation, Trajectory, Variant)
 
 __all__ = ["render", "main"]
 
@@ -262,9 +262,9 @@ def render() -> str:
         *_table(Scenario, skip=("path", "text")),
         "",
     ]
-    sections = [("simulation", Simulation), ("plant", Plant), ("nominal", Nominal), ("trajectory", Trajectory),
-                ("encoder", Encoder),
-                ("observer", Observer), ("sensing", Sensing), ("controller", Controller)]
+    sections = [("simulation", Simulation), ("recording", Recording), ("plant", Plant), ("nominal", Nominal),
+                ("trajectory", Trajectory), ("encoder", Encoder), ("observer", Observer), ("sensing", Sensing),
+                ("controller", Controller)]
     for name, model in sections:
         out += [f"## `[{name}]`", "", _doc(model), "", *_table(model), ""]
     out += ["## `[variants.NAME]`", "",

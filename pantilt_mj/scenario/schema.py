@@ -83,6 +83,15 @@ class Simulation(_Section):
         return self
 
 
+class Recording(_Section):
+    """What a run's recording (run.rrd) holds."""
+
+    rate_hz: float | None = Field(
+        None, gt=0, description="highest rate of anything recorded, Hz: the error and torque panels are decimated "
+        "to it, the other panels (250 Hz) and the 3D view (50 Hz) capped at it; the metrics use every tick "
+        "(default: the control rate, the paper's recording; docs/long-runs.md)")
+
+
 class _ModelKeys(_Section):
     """The model file and the parameters the analytic model of eq (5)-(6) holds."""
 
@@ -376,6 +385,7 @@ class Scenario(_Section):
                       "file's stem")
     description: str = Field("", description="what the experiment asks")
     simulation: Simulation = Field(default_factory=Simulation)
+    recording: Recording = Field(default_factory=Recording)
     plant: Plant = Field(default_factory=Plant)
     nominal: Nominal = Field(default_factory=Nominal)
     trajectory: Trajectory = Field(default_factory=Trajectory)

@@ -46,20 +46,20 @@ _NOISE_STREAM = 0xACC
 
 
 @njit(cache=True)
-def accel_read(k: int, qacc: np.ndarray, dadr: np.ndarray, params: np.ndarray, state: np.ndarray,
+def accel_read(k: int, i: int, qacc: np.ndarray, dadr: np.ndarray, params: np.ndarray, state: np.ndarray,
                noise: np.ndarray, est: np.ndarray) -> None:
     """Tick k's reading into ``est[2]`` (rad/s², per joint), when ``params[ACC_SENSOR]`` is set.
 
     ``qacc``: MuJoCo's (nv,); ``dadr``: the joints' dof addresses; ``state`` (L + 1, n): the ring of raw
-    readings (rows 0..L−1) and the lag's output (row L); ``noise`` (ticks, n), or one row of zeros
-    (a noiseless sensor), read at row k modulo its length.
+    readings (rows 0..L−1) and the lag's output (row L); ``noise`` (window ticks, n), or one row of zeros
+    (a noiseless sensor), read at row ``i`` (tick k's row in the loop's window) modulo its length.
     """
     if params[ACC_SENSOR] == 0.0:
         return
     L = int(params[ACC_LATENCY])
     a = params[ACC_ALPHA]
     q = params[ACC_QUANT]
-    row = k % noise.shape[0]
+    row = i % noise.shape[0]
     for j in range(dadr.shape[0]):
         state[k % L, j] = qacc[dadr[j]]
         old = k - (L - 1)
@@ -129,8 +129,19 @@ class AccelSensor:
         """Empty the latency ring and the lag (the plant starts at rest)."""
         self.state[:] = 0.0
 
-    def draw_noise(self, ticks: int) -> np.ndarray:
-        """The standard normals of a run of ``ticks`` ticks, (ticks, n); one row of zeros when noiseless."""
-        if self.params[ACC_STD] == 0.0 or self.params[ACC_SENSOR] == 0.0:
+    @property
+    def noisy(self) -> bool:
+        """Whether the sensor's readings have noise (else its noise is one row of zeros)."""
+        return self.params[ACC_STD] != 0.0 and self.params[ACC_SENSOR] != 0.0
+
+    def noise_stream(self) -> np.random.Generator:
+        """The generator of the sensor's noise, at its start (seeded: the same stream at every call)."""
+        return np.random.default_rng([self.seed, _NOISE_STREAM])
+
+    def draw_noise(self, ticks: int, rng: np.random.Generator | None = None) -> np.ndarray:
+        """The standard normals of ``ticks`` ticks, (ticks, n): the first of the stream, or the next ones of
+        ``rng`` (a :meth:`noise_stream` drawn on window by window: the same numbers as one draw); one row
+        of zeros when noiseless."""
+        if not self.noisy:
             return np.zeros((1, self.n))
-        return np.random.default_rng([self.seed, _NOISE_STREAM]).standard_normal((int(ticks), self.n))
+        return (self.noise_stream() if rng is None else rng).standard_normal((int(ticks), self.n))

@@ -69,8 +69,8 @@ __all__ = ["CompiledEngine", "MAGIC", "HEADER", "mjdata_offsets", "control", "ke
 
 MAGIC = 0x5A17_7117_C0DE_0001
 # Header slots of the state block (int64; the float ones hold float64 bits).
-K, STOP, STATUS, NQ, NV, NU, DT, TIMESTEP, T_NEXT, ENTRY, TRUE_STATE = range(11)
-HEADER = 11
+K, STOP, STATUS, NQ, NV, NU, DT, TIMESTEP, T_NEXT, ENTRY, TRUE_STATE, K0 = range(12)
+HEADER = 12  # K0: the first tick of the loop's window (row 0 of its window arrays)
 _SLOTS = 4  # per array: address, shape[0], shape[1], shape[2]
 
 # The mjData fields the kernel reads, in this order.
@@ -178,7 +178,7 @@ ARRAY_KINDS = ("i1", "i1", "i1",            # qadr, dadr, uadr
                "f1", "f2", "i1",            # encoder params, buf, head
                "f3", "f2", "f2",            # observer Ad, Bd, x
                "f2", "i1",                  # the controller's gains, its kernel's argument block
-               "f2", "f2", "f2", "f2", "f2",  # work, est, law out, signals, record (row k goes to _tick)
+               "f2", "f2", "f2", "f2", "f2",  # work, est, law out, signals, record (row k - K0 goes to _tick)
                "i1", "f2",                  # encoder qpos addresses, cogging
                "f1", "f2", "f2")            # acceleration sensor params, state, noise (after the kind and flag)
 
@@ -210,14 +210,15 @@ def control(m, d):  # noqa: ANN001, ANN201 - the mjcb_control signature
     stop, b[STOP], b[STATUS] = b[STOP], k, STATUS_FAULT
     for j in range(uadr.shape[0]):
         ctrl[uadr[j]] = 0.0
+    i = k - b[K0]
     status = _tick(
-        k, bf[DT], qpos, qvel, qacc, ctrl, qfrc,
+        k, i, bf[DT], qpos, qvel, qacc, ctrl, qfrc,
         _i1(b, 0), _i1(b, 1), uadr,
         _f3(b, 3), _f2(b, 4), _f2(b, 5),
         _f1(b, 6), _f2(b, 7), _i1(b, 8),
         _f3(b, 9), _f2(b, 10), _f2(b, 11),
         _f2(b, 12), _i1(b, 13),
-        _f2(b, 14), _f2(b, 15), _f2(b, 16), _f2(b, 17), _f2(b, 18)[k],
+        _f2(b, 14), _f2(b, 15), _f2(b, 16), _f2(b, 17), _f2(b, 18)[i],
         _i1(b, 19), _f2(b, 20), b[ENTRY], b[TRUE_STATE] != 0,
         _f1(b, 21), _f2(b, 22), _f2(b, 23),
     )
@@ -316,6 +317,7 @@ class CompiledEngine:
         b[K], b[STOP], b[STATUS] = loop._k, loop._stop, STATUS_OK
         b[NQ], b[NV], b[NU] = m.nq, m.nv, m.nu
         b[ENTRY], b[TRUE_STATE] = loop.law.entry, int(loop.true_state)  # the controller kernel's C entry
+        b[K0] = loop._k0
         bf[DT], bf[TIMESTEP], bf[T_NEXT] = loop.control_dt, m.opt.timestep, loop._t_next
         arrays = loop.tick_arrays()
         if len(arrays) != len(self._packed) or any(a is not p for a, p in zip(arrays, self._packed)):
@@ -340,7 +342,7 @@ class CompiledEngine:
         loop, b = self.loop, self.block
         loop._k = int(b[K])
         loop._t_next = float(self._fblock[T_NEXT])
-        loop.record.size = loop._k
+        loop.record.size = loop._k - loop._k0
         if b[STATUS] != STATUS_OK and not loop._reason:
             loop._stop = int(b[STOP])
             loop._reason = REASONS[int(b[STATUS])]

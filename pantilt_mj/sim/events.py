@@ -613,6 +613,30 @@ class _Setter:
         self.write = write
 
 
+class Disturbance:
+    """The external torque of a run's torque events, tick by tick: ``dist(k0, k1)`` is shape (k1 - k0, n),
+    N·m, held over each tick (a :data:`pantilt_mj.sim.loop.Sampler`, so a windowed run asks for one window
+    at a time). Each event is a term on one joint over ticks [a, b), its torque computed once over that
+    span (an array) or a constant; a window sums the terms in event order from zero.
+    """
+
+    def __init__(self, n: int) -> None:
+        self.n = n
+        self.terms: list[tuple[int, int, int, np.ndarray | float]] = []
+
+    def add(self, j: int, a: int, b: int, tau: np.ndarray | float) -> None:
+        """A term on joint ``j`` over ticks [a, b): ``tau`` N·m, shape (b - a,) or a constant."""
+        self.terms.append((j, a, b, tau))
+
+    def __call__(self, k0: int, k1: int) -> np.ndarray:
+        out = np.zeros((k1 - k0, self.n))
+        for j, a, b, tau in self.terms:
+            lo, hi = max(a, k0), min(b, k1)
+            if lo < hi:
+                out[lo - k0:hi - k0, j] += tau[lo - a:hi - a] if isinstance(tau, np.ndarray) else tau
+        return out
+
+
 class _Compiler:
     """What compiling an event list builds (the actions, the disturbance torques, one setter per parameter
     changed, the value each parameter holds after the events compiled so far) and the run's facts."""
@@ -623,7 +647,7 @@ class _Compiler:
         self.plant, self.encoder, self.ticks, self.dt, self.seed, self.period = plant, encoder, ticks, dt, seed, period
         self.drift_every = max(1, int(round(DRIFT_UPDATE_S / dt)))
         self.actions: list[Action] = []
-        self.dist = np.zeros((ticks, len(_JOINTS)))
+        self.dist = Disturbance(len(_JOINTS))
         self._setters: dict[tuple[str, ...], _Setter] = {}
         self._current: dict[tuple[str, ...], float] = {}
         self._action = Action
@@ -653,7 +677,7 @@ class _Compiler:
 
     def add_torque(self, j: int, k0: int, k1: int, tau: np.ndarray | float) -> None:
         """Add ``tau`` (N·m) to joint ``j``'s disturbance over ticks [k0, k1)."""
-        self.dist[k0:k1, j] += tau
+        self.dist.add(j, k0, k1, tau)
 
     def restore(self) -> None:
         """The first action (tick -1: the loop applies it at reset): every changed parameter back to nominal."""
@@ -674,8 +698,8 @@ def compile_events(
     dt: float,
     seed: int,
     period: float,
-) -> tuple[list["Action"], np.ndarray]:
-    """Actions and the ``(ticks, n)`` disturbance torque array for ``events`` on a run of ``ticks`` ticks.
+) -> tuple[list["Action"], "Disturbance"]:
+    """Actions and the disturbance torque (a :class:`Disturbance`) for ``events`` on a run of ``ticks`` ticks.
 
     Each event compiles itself (its ``compile``); the actions change the plant, the encoder and the
     actuator through their owners (:class:`~pantilt_mj.plant.model.Plant`, :meth:`Encoder.set

@@ -24,6 +24,7 @@ acceleration is computed), i.e. one physics step old.
 
 from __future__ import annotations
 
+import copy
 import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -52,6 +53,9 @@ __all__ = ["ClosedLoop", "RunResult", "Action", "installed_control", "ENGINES", 
 
 ENGINES = ("compiled", "python")
 
+#: ``sampler(k0, k1)``: an array's rows for ticks k0..k1-1 (the desired samples, the disturbance)
+Sampler = Callable[[int, int], np.ndarray]
+
 @dataclass(frozen=True)
 class Action:
     """Something the loop does at a control tick (a scenario event): ``apply(loop, k)``; a negative tick: at reset."""
@@ -65,7 +69,7 @@ class Action:
 class RunResult:
     """What a run produced. ``status``: completed, diverged or interrupted."""
 
-    record: Record
+    record: Record | None  # None when the run was windowed (ClosedLoop.window_ticks): the sinks had it
     status: str
     t_end: float
     reason: str = ""
@@ -95,12 +99,26 @@ class installed_control:
 class ClosedLoop:
     """Encoder → CHGO → hybrid law on a MuJoCo pan-tilt, sampled at ``control_dt``.
 
-    ``desired``: shape (K, 3, n), q_d, q̇_d, q̈_d at every tick k·control_dt
-    (K ticks = the run). ``disturbance``: (K, n) external torque (N·m) held
-    over each tick, applied through ``qfrc_applied``. ``actions``: scenario
+    ``desired``: q_d, q̇_d, q̈_d per tick, either an array of shape (K, 3, n) for every tick
+    k·control_dt of the run (K ticks = the run) or a sampler ``desired(k0, k1)`` giving ticks k0..k1-1,
+    shape (k1 - k0, 3, n), with the run's length in ``ticks``. ``disturbance``: external torque (N·m)
+    held over each tick, applied through ``qfrc_applied``, likewise an array (K, n) or a sampler
+    ``disturbance(k0, k1)`` (k1 - k0, n) (default none). ``actions``: scenario
     events applied at their tick, before the tick's first physics step
     (pantilt_mj.sim.events). ``engine``: ``"compiled"`` or ``"python"`` (module
     docstring).
+
+    **Windows.** ``window_ticks`` (default None: one window, the whole run) bounds the memory of a run:
+    the desired samples, the encoder's and the acceleration sensor's noise, the disturbance and the
+    :class:`Record` are kept for one window of that many ticks at a time, refilled from the samplers
+    (arrays need the one window), and each filled window goes to every ``sinks`` callable
+    (``sink(record)``, the window's rows, tick ``record.first`` first; valid during the call only) before
+    the next is written; without ``window_ticks`` ``record`` (and ``RunResult.record``) is the whole run's
+    record, else the last window's (and ``RunResult.record`` None). The noise streams are the same
+    whichever the window (the encoder's generator as it was when the loop was built, the sensor's from its
+    seed, drawn window by window). ``on_chunk(record, a, b)`` gets rows a..b of the current window every
+    ``chunk_seconds`` of simulated time (progress, live viewers), valid during the call only.
+
     ``noise_always``: pre-draw encoder noise even when the configured noise
     is 0 (an event raises it at runtime). ``encoder_side``: "motor" or
     "link" (default: motor on a compliant plant, else link; see
@@ -123,9 +141,9 @@ class ClosedLoop:
     encoder: Encoder
     observer: CascadedHGO
     law: "HybridLaw | BaselineLaw | UserLaw"
-    desired: np.ndarray
+    desired: "np.ndarray | Sampler"
     control_dt: float
-    disturbance: np.ndarray | None = None
+    disturbance: "np.ndarray | Sampler | None" = None
     actions: Sequence[Action] = ()
     noise_always: bool = False
     plant: Plant | None = None
@@ -138,6 +156,9 @@ class ClosedLoop:
     engine: str = "compiled"
     true_state: bool = False
     accel: AccelSensor | None = None
+    ticks: int | None = None
+    window_ticks: int | None = None
+    sinks: Sequence[Callable[[Record], None]] = ()
     data: mujoco.MjData = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -160,7 +181,15 @@ class ClosedLoop:
             self.plant = Plant(m)
         elif self.plant.model is not m:
             raise ValueError("plant: must own the loop's model")
-        self.ticks = self.desired.shape[0]
+        if callable(self.desired):
+            if self.ticks is None:
+                raise ValueError("ticks: needed with a desired sampler")
+        else:
+            self.ticks = self.desired.shape[0]
+        self._W = self.ticks if self.window_ticks is None else max(1, min(int(self.window_ticks), self.ticks))
+        whole = self._W == self.ticks
+        if not whole and not (callable(self.desired) and (self.disturbance is None or callable(self.disturbance))):
+            raise ValueError("window_ticks: a windowed run needs samplers for desired and disturbance, not arrays")
         self.qadr = np.array([m.joint(j).qposadr[0] for j in JOINTS], dtype=np.int64)
         self.dadr = np.array([m.joint(j).dofadr[0] for j in JOINTS], dtype=np.int64)
         self.uadr = np.array([m.actuator(j).id for j in JOINTS], dtype=np.int64)
@@ -173,21 +202,56 @@ class ClosedLoop:
         self._cog[2] = self.madr
         self._cog[3] = [d.dofadr[0] for d in drive]
         self.data = mujoco.MjData(m)
+        W = self._W
+        self._des = np.empty((W, 3, self.n)) if callable(self.desired) else self.desired
         if self.disturbance is None:
-            self.disturbance = np.zeros((self.ticks, self.n))
-        self.noise = self.encoder.draw_noise(self.ticks, always=self.noise_always)
+            self._dist = np.zeros((W, self.n))
+        else:
+            self._dist = np.empty((W, self.n)) if callable(self.disturbance) else self.disturbance
         if self.accel is None:
             self.accel = AccelSensor(n=self.n, dt=self.control_dt)
-        self._acc_noise = self.accel.draw_noise(self.ticks)
+        if whole:
+            self.noise = self.encoder.draw_noise(self.ticks, always=self.noise_always)
+            self._acc_noise = self.accel.draw_noise(self.ticks)
+        else:  # drawn per window from the generators as they are now, restarted at each reset
+            self._rng0 = copy.deepcopy(self.encoder.rng)
+            self.noise = np.zeros((W, self.n))
+            self._acc_noise = np.zeros((W if self.accel.noisy else 1, self.n))  # one row: noiseless
         taken = [s.name for s in self.law.signals if s.name in FIELDS or s.name == "t"]
         if taken:
             from ..errors import UserError
             raise UserError(f"controller.kind: signal name {taken[0]!r} is taken by a record field")
-        self.record = Record(n=self.n, capacity=self.ticks, signals=self.law.signals)
+        self.record = Record(n=self.n, capacity=W, signals=self.law.signals)
         self._work = np.zeros((4 + self.compute_delay_ticks, self.n))
         self._est = np.zeros((3, self.n))
         self._cargs = np.zeros(ARGS_LEN, dtype=np.int64)  # the kernel's argument block (control.kernel.pack)
         self._actions = sorted(self.actions, key=lambda a: a.tick)
+        self._k0 = 0
+
+    def _fill(self, k0: int) -> None:
+        """The window from tick ``k0``: its desired samples, disturbance and the encoder's and the acceleration
+        sensor's noise."""
+        self._k0 = k0
+        self.record.first, self.record.size = k0, 0
+        c = min(self._W, self.ticks - k0)
+        if callable(self.desired):
+            self._des[:c] = self.desired(k0, k0 + c)
+        else:  # an array (set after construction, too): the whole run's
+            self._des = self.desired
+        if callable(self.disturbance):
+            self._dist[:c] = self.disturbance(k0, k0 + c)
+        elif self.disturbance is not None:
+            self._dist = self.disturbance
+        if self._W < self.ticks:
+            self.noise[:c] = self.encoder.draw_noise(c, always=self.noise_always)
+            if self.accel.noisy:
+                self._acc_noise[:c] = self.accel.draw_noise(c, self._acc_rng)
+
+    def _flush(self) -> None:
+        """The window's filled rows to every sink."""
+        if self.record.size:
+            for sink in self.sinks:
+                sink(self.record)
 
     @property
     def true_params(self) -> PlantParams:
@@ -202,12 +266,12 @@ class ClosedLoop:
 
     # -- the callback -----------------------------------------------------
     def tick_arrays(self) -> tuple[np.ndarray, ...]:
-        """The arrays of :func:`_tick` after the MuJoCo ones, in its argument order: up to the whole
-        record, whose row k the tick gets, then ``eadr`` and the cogging array, and (after the kind and the
+        """The arrays of :func:`_tick` after the MuJoCo ones, in its argument order: up to the window's
+        record, whose row k - k0 the tick gets, then ``eadr`` and the cogging array, and (after the kind and the
         true-state flag) the acceleration sensor's params, state and noise (the compiled engine unpacks the
         same list)."""
         enc, obs, law, acc = self.encoder, self.observer, self.law, self.accel
-        return (self.qadr, self.dadr, self.uadr, self.desired, self.noise, self.disturbance,
+        return (self.qadr, self.dadr, self.uadr, self._des, self.noise, self._dist,
                 enc.params, enc.buf, enc.head, obs.Ad, obs.Bd, obs.x, law.gains, self._cargs,
                 self._work, self._est, law.out, law.sig, self.record.data, self.eadr, self._cog,
                 acc.params, acc.state, self._acc_noise)
@@ -216,15 +280,16 @@ class ClosedLoop:
         if d.time < self._t_next or self._k >= self._stop:
             return
         k = self._k
+        i = k - self._k0
         *arrays, rec, eadr, cog, acc_p, acc_s, acc_n = self.tick_arrays()
         try:
             if self.law.kind == KIND_USER:
-                status = self._user_tick(k, d, arrays, rec[k], eadr, cog)
+                status = self._user_tick(k, i, d, arrays, rec[i], eadr, cog)
                 if status < 0:
                     return
             else:
-                status = _tick(k, self.control_dt, d.qpos, d.qvel, d.qacc, d.ctrl, d.qfrc_applied,
-                               *arrays, rec[k], eadr, cog, self.law.entry, self.true_state, acc_p, acc_s, acc_n)
+                status = _tick(k, i, self.control_dt, d.qpos, d.qvel, d.qacc, d.ctrl, d.qfrc_applied,
+                               *arrays, rec[i], eadr, cog, self.law.entry, self.true_state, acc_p, acc_s, acc_n)
         except Exception as exc:  # noqa: BLE001 - as the compiled engine: the run ends, the process goes on
             print(f"pantilt_mj: tick {k}: {type(exc).__name__}: {exc}", file=sys.stderr)
             status = STATUS_FAULT
@@ -233,24 +298,24 @@ class ClosedLoop:
             d.ctrl[:] = 0.0
             return
         self._k = k + 1
-        self.record.size = self._k
+        self.record.size = self._k - self._k0
         self._t_next = self._k * self.control_dt - 0.5 * m.opt.timestep
         if status != STATUS_OK:
             self._stop = self._k
             self._reason = REASONS[status]
             d.ctrl[:] = 0.0
 
-    def _user_tick(self, k: int, d: mujoco.MjData, arrays: list[np.ndarray], row: np.ndarray, eadr: np.ndarray,
+    def _user_tick(self, k: int, i: int, d: mujoco.MjData, arrays: list[np.ndarray], row: np.ndarray, eadr: np.ndarray,
                    cog: np.ndarray) -> int:
         """A user's controller: compiled sensing, the Python step, compiled actuation; -1 when the step failed
         (the run ends with its reason, ``ctrl`` zero, that tick not recorded)."""
         (qadr, dadr, uadr, desired, noise, dist, enc_p, enc_b, enc_h, Ad, Bd, obs_x,
          gains, _cargs, work, est, out, sig) = arrays
-        _sense(k, d.qpos, qadr, eadr, noise, enc_p, enc_b, enc_h, Ad, Bd, obs_x, work, est)
-        accel_read(k, d.qacc, dadr, self.accel.params, self.accel.state, self._acc_noise, est)
+        _sense(i, d.qpos, qadr, eadr, noise, enc_p, enc_b, enc_h, Ad, Bd, obs_x, work, est)
+        accel_read(k, i, d.qacc, dadr, self.accel.params, self.accel.state, self._acc_noise, est)
         if self.true_state:
             _true_state(d.qpos, d.qvel, d.qacc, qadr, dadr, est)
-        des = desired[k]
+        des = desired[i]
         des.flags.writeable = False  # a view: the loop's desired array itself stays writable
         est.flags.writeable = False
         try:
@@ -261,15 +326,19 @@ class ClosedLoop:
             self._stop, self._reason = k, reason
             d.ctrl[:] = 0.0
             return -1
-        return _actuate(k, self.control_dt, d.qpos, d.qvel, d.qacc, d.ctrl, d.qfrc_applied, dadr, uadr, des, dist,
-                        gains, work, est, out, sig, row, cog)
+        return _actuate(k, i, self.control_dt, d.qpos, d.qvel, d.qacc, d.ctrl, d.qfrc_applied, dadr, uadr, des,
+                        dist, gains, work, est, out, sig, row, cog)
 
     # -- running ----------------------------------------------------------
     def reset(self, q0: np.ndarray | None = None) -> None:
         """Reset plant, encoder, observer and law; the plant starts at rest at ``q0`` (default q_d(0))."""
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
-        q0 = self.desired[0, 0] if q0 is None else np.asarray(q0, dtype=float)
+        if self._W < self.ticks:  # the same noise streams on every run of this loop
+            self.encoder.rng = copy.deepcopy(self._rng0)
+            self._acc_rng = self.accel.noise_stream()
+        self._fill(0)
+        q0 = self._des[0, 0] if q0 is None else np.asarray(q0, dtype=float)
         d.qpos[self.qadr] = q0
         d.qpos[self.madr] = q0  # a compliant drive starts with its spring relaxed
         self.encoder.reset(q0)
@@ -277,7 +346,7 @@ class ClosedLoop:
         self.law.reset()
         self.accel.reset()
         law = self.law  # the kernel's argument block: its arrays' addresses (they live as long as the law)
-        pack(self._cargs, law.kind, {"est": self._est, "des": self.desired[0], "gains": law.gains, "scal": law.scal,
+        pack(self._cargs, law.kind, {"est": self._est, "des": self._des[0], "gains": law.gains, "scal": law.scal,
                                      "int_e": law.int_e, "mem": law.mem, "phi": law.phi, "out": law.out,
                                      "sig": law.sig})
         self._work[:] = 0.0  # no torque command pending from an earlier run
@@ -286,7 +355,6 @@ class ClosedLoop:
         while pre < len(self._actions) and self._actions[pre].tick < 0:
             self._actions[pre].apply(self, -1)
             pre += 1
-        self.record.size = 0
         self._k, self._ai, self._t_next = 0, pre, -0.5 * m.opt.timestep
         self._stop = self.ticks
         self._reason = ""
@@ -309,12 +377,13 @@ class ClosedLoop:
 
     def run(self, q0: np.ndarray | None = None) -> RunResult:
         """Run all ticks (or until divergence). KeyboardInterrupt propagates after the
-        record is consistent; ``self.result`` then holds the partial run."""
+        record is consistent and its last window went to the sinks; ``self.result`` then holds the
+        partial run."""
         self.reset(q0)
         chunk_ticks = max(1, int(round(self.chunk_seconds / self.control_dt)))
         sent = 0
         status = "completed"
-        self.result = RunResult(self.record, "interrupted", 0.0)
+        self.result = RunResult(self.record if self.window_ticks is None else None, "interrupted", 0.0)
         acts = self._actions
         try:
             with self.control() as engine:
@@ -322,7 +391,8 @@ class ClosedLoop:
                     while self._ai < len(acts) and acts[self._ai].tick <= self._k:
                         acts[self._ai].apply(self, self._k)
                         self._ai += 1
-                    target = min(self._k + chunk_ticks, self._stop)
+                    end = self._k0 + self._W
+                    target = min(self._k + chunk_ticks, self._stop, end)
                     if self._ai < len(acts):
                         target = min(target, acts[self._ai].tick)
                     # ticks k..target-1, each held for its whole control period
@@ -332,19 +402,26 @@ class ClosedLoop:
                         self._stop = self._k
                         self._reason = warn
                     if self.on_chunk is not None and self._k > sent and (
-                            self._k - sent >= chunk_ticks or self._k >= self._stop):
-                        self.on_chunk(self.record, sent, self._k)
+                            self._k - sent >= chunk_ticks or self._k >= self._stop or self._k == end):
+                        self.on_chunk(self.record, sent - self._k0, self._k - self._k0)
                         sent = self._k
+                    if self._k == end and self._k < self._stop:
+                        self._flush()
+                        self._fill(self._k)  # the next step hands the new window to the engine
         except KeyboardInterrupt:
-            self.result = RunResult(self.record, "interrupted", self._t_end(), "interrupted by the user")
+            if self.on_chunk is not None and self._k > sent:
+                self.on_chunk(self.record, sent - self._k0, self._k - self._k0)
+            self._flush()
+            self.result = RunResult(self.result.record, "interrupted", self._t_end(), "interrupted by the user")
             raise
+        self._flush()
         if self._reason:
             status = "diverged"
-        self.result = RunResult(self.record, status, self._t_end(), self._reason)
+        self.result = RunResult(self.result.record, status, self._t_end(), self._reason)
         return self.result
 
     def _t_end(self) -> float:
-        return float(self.record.t[-1]) if self.record.size else 0.0
+        return (self._k - 1) * self.control_dt if self._k else 0.0
 
 
 register_run_callback(lambda cb: isinstance(getattr(cb, "__self__", None), ClosedLoop))

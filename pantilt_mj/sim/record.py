@@ -54,7 +54,8 @@ def width(n: int, signals: int = 0) -> int:
 class Record:
     """A preallocated record of ``capacity`` ticks for ``n`` joints and the controller's ``signals``.
 
-    ``data`` has shape ``(capacity, width(n, len(signals)))``; ``size`` rows are filled.
+    ``data`` has shape ``(capacity, width(n, len(signals)))``; ``size`` rows are filled. ``first``: the
+    tick of row 0 (a window of a longer run, :class:`pantilt_mj.sim.loop.ClosedLoop`; 0 for a whole run).
     """
 
     n: int
@@ -62,6 +63,7 @@ class Record:
     signals: tuple[Signal, ...] = ()
     data: np.ndarray = field(init=False, repr=False)
     size: int = 0
+    first: int = 0
 
     def __post_init__(self) -> None:
         self.signals = tuple(Signal(*s) for s in self.signals)
@@ -98,6 +100,13 @@ class Record:
         """Every field and signal by name, copies trimmed to ``size``."""
         out = {"t": self.t.copy()}
         out.update({k: self[k].copy() for k in self._index})
+        return out
+
+    def rows(self, start: int, stop: int) -> "Record":
+        """Rows ``start:stop`` as a record of their own (a copy; ``first`` moves with them)."""
+        out = Record(n=self.n, capacity=stop - start, signals=self.signals, first=self.first + start)
+        out.data[:] = self.data[start:stop]
+        out.size = stop - start
         return out
 
     @classmethod

@@ -51,30 +51,32 @@ REASONS = {
 
 
 @numba.njit(cache=True)
-def _sense(k: int, qpos: np.ndarray, qadr: np.ndarray, eadr: np.ndarray, noise: np.ndarray,
+def _sense(i: int, qpos: np.ndarray, qadr: np.ndarray, eadr: np.ndarray, noise: np.ndarray,
            enc_params: np.ndarray, enc_buf: np.ndarray, enc_head: np.ndarray, Ad: np.ndarray, Bd: np.ndarray,
            obs_x: np.ndarray, work: np.ndarray, est: np.ndarray) -> None:
     """The tick's first half: link angles q (work[0]), the encoder's angles (work[2]) → encoder y (work[1])
-    → CHGO estimates ``est`` (3, n)."""
+    → CHGO estimates ``est`` (3, n). ``i``: the tick's row in the window arrays (``noise``)."""
     q = work[0]
     y = work[1]
     qe = work[2]
     for j in range(qadr.shape[0]):
         q[j] = qpos[qadr[j]]
         qe[j] = qpos[eadr[j]]
-    encoder_read(qe, enc_params, noise[k], enc_buf, enc_head, y)
+    encoder_read(qe, enc_params, noise[i], enc_buf, enc_head, y)
     chgo_step(Ad, Bd, obs_x, y, est)
 
 
 @numba.njit(cache=True)
 def _actuate(
-    k: int, dt: float, qpos: np.ndarray, qvel: np.ndarray, qacc: np.ndarray, ctrl: np.ndarray, qfrc: np.ndarray,
+    k: int, i: int, dt: float, qpos: np.ndarray, qvel: np.ndarray, qacc: np.ndarray, ctrl: np.ndarray,
+    qfrc: np.ndarray,
     dadr: np.ndarray, uadr: np.ndarray, des: np.ndarray, dist: np.ndarray, gains: np.ndarray,
     work: np.ndarray, est: np.ndarray, law_out: np.ndarray, sig: np.ndarray, row: np.ndarray, cogging: np.ndarray,
 ) -> int:
     """The tick's second half: the controller's outputs (``law_out`` (4, n): e, r, τ, τ unsaturated) →
     checks, delay ring, ``ctrl``, disturbance and cogging torques, one record row (the common fields, then
-    the controller's signals ``sig``, shape (S, n))."""
+    the controller's signals ``sig``, shape (S, n)). ``k``: the tick, ``i``: its row in the window arrays
+    (``dist``)."""
     n = dadr.shape[0]
     q = work[0]
     y = work[1]
@@ -94,7 +96,7 @@ def _actuate(
         if cogging[0, j] != 0.0:
             qfrc[int(cogging[3, j])] = 0.0  # the rotor's own entry (the link's when rigid: set next)
     for j in range(n):
-        qfrc[dadr[j]] = dist[k, j]
+        qfrc[dadr[j]] = dist[i, j]
     for j in range(n):
         if cogging[0, j] != 0.0:
             qfrc[int(cogging[3, j])] += cogging[0, j] * math.sin(cogging[1, j] * qpos[int(cogging[2, j])])
@@ -114,9 +116,9 @@ def _actuate(
         row[1 + _E * n + j] = law_out[0, j]
         row[1 + _R_H * n + j] = law_out[1, j]
         row[1 + _TAU * n + j] = ctrl[uadr[j]]
-        row[1 + _TAU_DIST * n + j] = dist[k, j]
-        for i in range(sig.shape[0]):
-            row[1 + (_NFIELDS + i) * n + j] = sig[i, j]
+        row[1 + _TAU_DIST * n + j] = dist[i, j]
+        for s in range(sig.shape[0]):
+            row[1 + (_NFIELDS + s) * n + j] = sig[s, j]
     return status
 
 
@@ -132,7 +134,7 @@ def _true_state(qpos: np.ndarray, qvel: np.ndarray, qacc: np.ndarray, qadr: np.n
 
 @numba.njit(cache=True)
 def _tick(
-    k: int, dt: float,
+    k: int, i: int, dt: float,
     qpos: np.ndarray, qvel: np.ndarray, qacc: np.ndarray, ctrl: np.ndarray, qfrc: np.ndarray,
     qadr: np.ndarray, dadr: np.ndarray, uadr: np.ndarray,
     desired: np.ndarray, noise: np.ndarray, dist: np.ndarray,
@@ -144,6 +146,10 @@ def _tick(
     acc_params: np.ndarray, acc_state: np.ndarray, acc_noise: np.ndarray,
 ) -> int:
     """One control tick; returns a status code (0 ok).
+
+    ``k`` is the tick (its time k·dt), ``i`` its row in the window arrays ``desired``, ``noise``, ``dist``,
+    ``acc_noise`` (and of ``row``'s record): the loop keeps a window of the run's ticks, not the whole run
+    (:class:`pantilt_mj.sim.loop.ClosedLoop`); i = k when the window is the whole run.
 
     ``work`` is (4 + d, n): q, y, the encoder's angle, then a ring of the last d + 1 torque commands (d: the
     computation delay in ticks); the command of tick k is applied at tick k + d, zero before (d = 0: at
@@ -166,16 +172,16 @@ def _tick(
     (:func:`pantilt_mj.sensing.accel.accel_read`); with ``sensing.acceleration = "sensor"`` its reading
     replaces the observer's q̂̈ (and the qdd_hat column holds it).
     """
-    _sense(k, qpos, qadr, eadr, noise, enc_params, enc_buf, enc_head, Ad, Bd, obs_x, work, est)
-    accel_read(k, qacc, dadr, acc_params, acc_state, acc_noise, est)
-    des = desired[k]
+    _sense(i, qpos, qadr, eadr, noise, enc_params, enc_buf, enc_head, Ad, Bd, obs_x, work, est)
+    accel_read(k, i, qacc, dadr, acc_params, acc_state, acc_noise, est)
+    des = desired[i]
     if true_state:
         _true_state(qpos, qvel, qacc, qadr, dadr, est)
     if not run_kernel(entry, k, cargs, des):
         for j in range(uadr.shape[0]):
             ctrl[uadr[j]] = 0.0
         return STATUS_FAULT
-    return _actuate(k, dt, qpos, qvel, qacc, ctrl, qfrc, dadr, uadr, des, dist, gains, work, est, law_out, sig,
+    return _actuate(k, i, dt, qpos, qvel, qacc, ctrl, qfrc, dadr, uadr, des, dist, gains, work, est, law_out, sig,
                     row, cogging)
 
 

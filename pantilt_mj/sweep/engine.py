@@ -116,7 +116,8 @@ def run_task(task: dict) -> dict:
     try:
         sc = scenario_from_dict(task["scenario"], Path(task["base_path"]), task["base_text"])
         with _RUN_LOCK:
-            vr = run_variant(sc, task["variant"], seed=task["seed"])
+            # a point without a recording runs in windows: no whole-run record, metrics in the stream
+            vr = run_variant(sc, task["variant"], seed=task["seed"], keep_record=bool(task["record"]))
         row.update(metric_row(vr.metrics))
         if task["record"]:
             _record(vr, Path(task["record"]), {"point": task["point"], **task["values"], **task["plant"]})

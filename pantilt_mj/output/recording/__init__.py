@@ -35,7 +35,8 @@ from .blueprint import DEG, PANELS, TABS, TIMELINE, Line, Panel, make_blueprint,
 from .geometry import body_paths, geom_archetypes, model_joints
 from .viewer import (GraphicsUnavailable, HeadlessViewer, check_recording, display_problem, rerun_executable,
                      screenshot, view)
-from .writer import DEFAULT_DISPLAY_RATE, DEFAULT_SERIES_RATE, Recorder, min_recording_bytes, write_recording
+from .writer import (DEFAULT_DISPLAY_RATE, DEFAULT_SERIES_RATE, Recorder, min_recording_bytes, recording_bytes,
+                     viewer_problem, write_recording)
 
 __all__ = [
     "DEFAULT_DISPLAY_RATE",
@@ -55,6 +56,8 @@ __all__ = [
     "geom_archetypes",
     "make_blueprint",
     "min_recording_bytes",
+    "recording_bytes",
+    "viewer_problem",
     "model_joints",
     "panels",
     "rerun_executable",

@@ -6,11 +6,12 @@ from __future__ import annotations
 
 import atexit
 import os
+import socket
 import tempfile
 import time
 import uuid
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from types import TracebackType
 from typing import Any
@@ -23,7 +24,7 @@ from ... import __version__
 from ...errors import DiskFull, UserError
 from ...control.signals import Signal
 from ...sim.record import FIELDS, Record
-from ..files import room_problem
+from ..files import DEFAULT_CONNECT_TIMEOUT, room_problem
 from .blueprint import TIMELINE, Panel, line_color, make_blueprint, panels, series_path, signal_panel
 from .geometry import GHOST_INFLATE, GHOST_RGBA, Kinematics, body_paths, entity_part, geom_archetypes, quat_xyzw
 from .properties import any_values, flatten, git_commit
@@ -38,6 +39,43 @@ DEFAULT_CHUNK_SECONDS = 2.0  # s of simulated time per send_columns chunk
 # the paper run measures (600 kB of model, blueprint and static data, 215 kB per simulated
 # second and root at the default rates).
 MIN_STATIC_BYTES, MIN_BYTES_PER_SECOND = 300_000, 100_000
+
+
+def viewer_problem(url: str, timeout: float) -> str:
+    """Why nothing answers at the viewer ``url`` (rerun+http://HOST:PORT/...) within ``timeout`` s, or ``""``.
+
+    A TCP connection is tried until it succeeds or the time is up: rerun's gRPC sink to a port where
+    nothing listens waits for it without end (and without a word), so a command asks this first.
+    """
+    from urllib.parse import urlsplit
+
+    parts = urlsplit(url)
+    deadline = time.monotonic() + timeout
+    while True:
+        left = deadline - time.monotonic()
+        try:
+            with socket.create_connection((parts.hostname, parts.port), timeout=max(0.05, min(left, 1.0))):
+                return ""
+        except OSError as exc:
+            if time.monotonic() + 0.1 >= deadline:
+                return f"did not answer at {url} within {timeout:g} s ({exc.strerror or exc})"
+            time.sleep(0.1)
+
+
+# A recording's size: static data, then per simulated second and root a fixed part and a part per Hz of
+# each kind of panel: the full-rate panels (error, torque), the decimated panels, the 3D view's transforms
+# (fitted to 20 s runs of the paper scenario at the default rates, rate_hz 100 and 20: docs/long-runs.md).
+STATIC_BYTES, BYTES_PER_SECOND = 560_000, 15_500
+BYTES_PER_HZ_FULL, BYTES_PER_HZ_SERIES, BYTES_PER_HZ_DISPLAY = 124.0, 262.0, 640.0
+
+
+def recording_bytes(roots: int, duration: float, control_rate: float, rate_hz: float | None) -> int:
+    """The expected size of a recording of ``roots`` runs of ``duration`` s at the default panel rates,
+    capped at ``rate_hz`` (None: the control rate) [bytes]."""
+    cap = control_rate if rate_hz is None else min(rate_hz, control_rate)
+    per_s = (BYTES_PER_SECOND + BYTES_PER_HZ_FULL * cap + BYTES_PER_HZ_SERIES * min(DEFAULT_SERIES_RATE, cap)
+             + BYTES_PER_HZ_DISPLAY * min(DEFAULT_DISPLAY_RATE, cap))
+    return int(STATIC_BYTES + roots * duration * per_s)
 
 
 def min_recording_bytes(roots: int, duration: float | None) -> int:
@@ -92,8 +130,9 @@ class _RootState:
     """Per-root logging state: the pending rows and the decimation buckets."""
 
     index: int
-    pending: tuple[Record, int, int] | None = None
+    pending: list[Record] = field(default_factory=list)  # owned copies of the rows not yet sent
     series_bucket: float = -np.inf
+    full_bucket: float = -np.inf
     display_bucket: float = -np.inf
     rows_logged: int = 0
     last_t: float | None = None
@@ -138,6 +177,10 @@ class Recorder:
     series_rate:
         Rate [Hz] of the decimated panels (all but error and torque, which are logged
         at the record's rate); ``None`` logs every panel at full rate.
+    rate_hz:
+        The highest rate [Hz] of anything logged (a scenario's ``recording.rate_hz``): error and
+        torque are decimated to it, ``series_rate`` and ``display_rate`` capped at it (None: the
+        record's rate, as the paper's recording).
     spawn:
         Also spawn a Rerun viewer and stream to it (never by default: headless).
     connect:
@@ -176,6 +219,8 @@ class Recorder:
         target: str | Path | None = None,
         duration: float | None = None,
         signals: Iterable[Signal] = (),
+        rate_hz: float | None = None,
+        connect_timeout: float = DEFAULT_CONNECT_TIMEOUT,
     ) -> None:
         roots = list(roots)
         if not roots or len(set(roots)) != len(roots):
@@ -187,8 +232,10 @@ class Recorder:
             raise ValueError("display_rate and series_rate must be positive")
         self.model = model
         self.roots = roots
-        self.display_rate = float(display_rate)
-        self.series_rate = None if series_rate is None else float(series_rate)
+        self.rate_hz = None if rate_hz is None else float(rate_hz)
+        cap = self.rate_hz if self.rate_hz is not None else np.inf
+        self.display_rate = float(min(display_rate, cap))
+        self.series_rate = None if series_rate is None and rate_hz is None else float(min(series_rate or cap, cap))
         self.chunk_seconds = float(chunk_seconds)
         self.true_params = {k: np.asarray(v, dtype=float) for k, v in (true_params or {}).items()}
         self._duration = duration
@@ -218,6 +265,9 @@ class Recorder:
                 port = 9876
                 rr.spawn(port=port, connect=False, executable_path=rerun_executable(), recording=self._rec)
                 urls.append(f"rerun+http://127.0.0.1:{port}/proxy")
+                problem = viewer_problem(urls[-1], connect_timeout)
+                if problem:  # a sink to a viewer that never came up would wait for it
+                    raise UserError(f"--live: the spawned viewer {problem}")
             if connect and connect not in urls:
                 urls.append(connect)
             sinks += [rr.GrpcSink(u) for u in urls]
@@ -256,9 +306,9 @@ class Recorder:
         """Log rows ``start:stop`` of ``record`` under ``/<root>``.
 
         Rows are buffered and sent in chunks of ``chunk_seconds`` of simulated time
-        (and at least every 0.25 s of wall time while a viewer is attached). Rows passed
-        here must not change afterwards. Consecutive calls normally pass adjacent ranges
-        of the same record; anything else first sends what is pending.
+        (and at least every 0.25 s of wall time while a viewer is attached). Rows kept for a
+        later chunk are copied, so the caller may reuse its record (a run's window) after the call.
+        Calls pass consecutive rows of a run.
         """
         self._check_open()
         st = self._root(root)
@@ -269,20 +319,13 @@ class Recorder:
         if record.n != len(self._joints):
             raise ValueError(f"record has {record.n} joints, the model {len(self._joints)} ({', '.join(self._joints)})")
         self._learn_signals(record.signals)
-        if st.pending is not None:
-            rec0, s0, e0 = st.pending
-            if rec0 is record and e0 == start:
-                st.pending = (record, s0, stop)
-            else:
-                self._flush(root)
-                st.pending = (record, start, stop)
-        else:
-            st.pending = (record, start, stop)
-        rec0, s0, e0 = st.pending
-        span = rec0.data[e0 - 1, 0] - rec0.data[s0, 0]
+        first = st.pending[0].data[0, 0] if st.pending else record.data[start, 0]
+        span = record.data[stop - 1, 0] - first
         now = time.monotonic()
         if span >= self.chunk_seconds or (self._live and now - self._last_flush_wall >= LIVE_FLUSH_INTERVAL):
-            self._flush(root)
+            self._flush(root, (record, start, stop))
+        else:
+            st.pending.append(record.rows(start, stop))
 
     def log_events(self, root: str, events: Iterable[Event]) -> None:
         """Log events ``(t_start [s], t_end [s] or None, label)`` under ``/<root>/events``.
@@ -475,20 +518,26 @@ class Recorder:
                     static=True,
                 )
 
-    def _flush(self, root: str) -> None:
+    def _flush(self, root: str, last: tuple[Record, int, int] | None = None) -> None:
+        """Send the pending rows of ``root``, then rows ``start:stop`` of ``last`` (record, start, stop)."""
         st = self._state[root]
-        if st.pending is None:
+        pieces = [(r, 0, r.size) for r in st.pending] + ([last] if last is not None else [])
+        st.pending = []
+        if not pieces:
             return
-        record, start, stop = st.pending
-        st.pending = None
         self._last_flush_wall = time.monotonic()
-        t = record.t[start:stop]
-        fields = {name: record[name][start:stop] for name in (*FIELDS, *(s.name for s in record.signals))}
-        fields["t"] = t
+        names = ("t", *FIELDS, *(s.name for s in pieces[0][0].signals))
+        if len(pieces) == 1:  # views: a whole record sent at once is not copied
+            fields = {name: pieces[0][0][name][pieces[0][1]:pieces[0][2]] for name in names}
+        else:
+            fields = {name: np.concatenate([r[name][a:b] for r, a, b in pieces]) for name in names}
+        t = fields["t"]
+        full_mask, st.full_bucket = _decimate(t, self.rate_hz, st.full_bucket)
         series_mask, st.series_bucket = _decimate(t, self.series_rate, st.series_bucket)
         display_mask, st.display_bucket = _decimate(t, self.display_rate, st.display_bucket)
         send = self._rec.send_columns
-        full_idx = _time_column(t)
+        full_fields = fields if full_mask.all() else {k: v[full_mask] for k, v in fields.items()}
+        full_idx = _time_column(full_fields["t"])
         dec_t = t[series_mask]
         dec_idx = _time_column(dec_t)
         ref_t = np.array([t[0], t[-1]])
@@ -500,7 +549,7 @@ class Recorder:
                 if line.reference:
                     vals, idx = line.values(ref_fields, self.true_params), ref_idx
                 elif panel.full_rate:
-                    vals, idx = line.values(fields, self.true_params), full_idx
+                    vals, idx = line.values(full_fields, self.true_params), full_idx
                 else:
                     if len(dec_t) == 0:
                         continue
@@ -515,7 +564,7 @@ class Recorder:
                     )
         if display_mask.any():
             self._send_poses(root, t[display_mask], fields["q"][display_mask], fields["q_des"][display_mask])
-        st.rows_logged += stop - start
+        st.rows_logged += len(t)
         st.last_t = float(t[-1])
 
     def _send_poses(self, root: str, t: np.ndarray, q: np.ndarray, q_des: np.ndarray) -> None:
