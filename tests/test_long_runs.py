@@ -128,7 +128,8 @@ def test_a_huge_duration_is_refused_with_a_recording_and_runs_in_bounded_memory_
     p = subprocess.run([*CLI, "run", str(PAPER), "--duration", "1e12", "--out", str(out)],
                        capture_output=True, text=True, timeout=120)
     assert p.returncode == 2, p.stderr
-    assert p.stderr.strip().splitlines()[-1].startswith("error: --duration: a 1e+12 s recording"), p.stderr
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: --duration: a 1e+12 s recording"), p.stderr
     assert not out.exists()
     p = subprocess.run([*CLI, "run", str(PAPER), "--duration", "1e13", "--no-record", "--out", str(out)],
                        capture_output=True, text=True, timeout=120)

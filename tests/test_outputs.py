@@ -183,18 +183,20 @@ def _limited(nbytes: int):  # noqa: ANN202
 
 
 @pytest.mark.skipif(os.name != "posix", reason="ulimit -f")
-@pytest.mark.parametrize("limit, flags", [(700_000, []), (1_000, []), (1_000, ["--no-record"])],
+@pytest.mark.parametrize("limit, flags, says", [(950_000, [], "cannot write"), (1_000, [], "needs about"),
+                                                (1_000, ["--no-record"], "cannot write")],
                          ids=["recording", "recording-early", "metrics-json"])
-def test_a_full_disk_is_one_line_exit_2_and_loses_nothing(limit, flags, old_run, tmp_path):
-    """recording: the file writer fails during the run (the limit passes the room check);
-    recording-early: the room check refuses before rerun opens the file (its sink can hang
-    when its first write fails); metrics-json: the metrics file cannot be written."""
+def test_a_full_disk_is_one_line_exit_2_and_loses_nothing(limit, flags, says, old_run, tmp_path):
+    """recording: the file writer fails during the run (the limit passes the room check: a 1 s recording is
+    estimated at 797 kB, output.recording.recording_bytes, and takes 1.14 MB);
+    recording-early: the room check refuses, with the estimate, before rerun opens the file (its sink can
+    hang when its first write fails); metrics-json: the metrics file cannot be written."""
     out = _copy(old_run, tmp_path / "o")
     before = snapshot(out)
     p = subprocess.run([*CLI, "run", PAPER, "--duration", "1", "--force", "--out", str(out), *flags],
                        capture_output=True, text=True, preexec_fn=_limited(limit), timeout=300)
     assert p.returncode == 2, p.stderr
-    assert p.stderr.count("\n") == 1 and "cannot write" in p.stderr, p.stderr
+    assert p.stderr.count("\n") == 1 and says in p.stderr, p.stderr
     assert snapshot(out) == before
 
 

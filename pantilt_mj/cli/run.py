@@ -49,15 +49,15 @@ def _check_room(args: argparse.Namespace, sc, out: Path, roots: int) -> None:  #
     duration = args.duration or sc.simulation.duration
     size = 0 if args.no_record else recording_bytes(roots, duration, sc.simulation.control_rate, sc.recording.rate_hz)
     wall = roots * run_seconds(duration, sc.simulation.engine)
-    if size > LARGE_RECORDING_BYTES or wall > LONG_RUN_SECONDS:
-        what = f"about {size / 1e6:,.0f} MB of recording, " if size else ""
-        print(f"{sc.name}: {duration:g} s simulated: {what}about {_span(wall)} (estimates)", file=sys.stderr)
     if size:
         folder = next((p for p in (out, *out.parents) if p.exists()), Path("."))
         room = room_problem(folder, size)
-        if room:
+        if room:  # the one line of the refusal says the size; no estimate line before it
             raise UserError(f"--duration: a {duration:g} s recording of {sc.path} needs about {size / 1e6:,.0f} MB "
                             f"({room}); use --no-record, a shorter --duration or a lower recording.rate_hz")
+    if size > LARGE_RECORDING_BYTES or wall > LONG_RUN_SECONDS:
+        what = f"about {size / 1e6:,.0f} MB of recording, " if size else ""
+        print(f"{sc.name}: {duration:g} s simulated: {what}about {_span(wall)} (estimates)", file=sys.stderr)
 
 
 def _span(seconds: float) -> str:
