@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from marks import slow_but_the_first
 
 from pantilt_mj.cli.app import main
 
@@ -61,6 +62,15 @@ CASES = [
     (["plot", "{file}", "{out}/" + "n" * 300 + ".png"], "cannot"),
     (["run", PAPER, "--out", "{out}/" + "n" * 300], "File name too long"),
     (["run", PAPER, "--out", "{out}/" + "d/" * 2100], "too long"),
+    (["run", "n" * 300 + ".toml"], "cannot read the scenario file: File name too long"),
+    (["sweep", "n" * 300 + ".toml"], "cannot read the sweep file: File name too long"),
+    (["sweep", "{out}/" + "d/" * 2100 + "s.toml"], "cannot read the sweep file: File name too long"),
+    (["sweep", SEEDS, "--out", "{out}/" + "n" * 300], "File name too long"),
+    (["sweep", SEEDS, "--out", "{out}/" + "d/" * 2100], "too long"),
+    (["plot", "{out}/" + "d/" * 2100 + "c.json", "{out}/x.png"], "too long"),
+    (["sweep", SEEDS, "--scheduler-timeout", "1"], "--scheduler-timeout: only with --scheduler"),
+    (["sweep", SEEDS, "--scheduler", "tcp://127.0.0.1:1", "--scheduler-timeout", "0"],
+     "--scheduler-timeout: must be a positive number of seconds"),
 
 ]
 
@@ -92,8 +102,8 @@ def test_enough_flag_cases():
     assert len(CASES) >= 25
 
 
-@pytest.mark.parametrize("argv", [["run", PAPER, "--seed", "-1", "--force"], ["compare", PAPER, "--duration", "x"],
-                                  ["validate", "nope"]])
+@pytest.mark.parametrize("argv", slow_but_the_first([["run", PAPER, "--seed", "-1", "--force"],
+                                                       ["compare", PAPER, "--duration", "x"], ["validate", "nope"]]))
 def test_no_traceback_from_the_console_script(argv, tmp_path):
     p = subprocess.run([sys.executable, "-m", "pantilt_mj.cli", *argv], capture_output=True, text=True,
                        cwd=tmp_path, timeout=120)

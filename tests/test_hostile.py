@@ -206,6 +206,7 @@ def test_a_stale_lock_is_taken_over_with_a_note(tmp_path, capsys):
     assert (out / "paper" / "afb" / "metrics.json").is_file() and not (out / "paper" / ".pantilt.lock").exists()
 
 
+@pytest.mark.slow
 def test_two_concurrent_runs_on_one_out_the_second_is_exit_2(tmp_path, capsys):
     out = tmp_path / "out"
     first = subprocess.Popen([sys.executable, "-m", "pantilt_mj.cli", "run", str(PAPER), "--out", str(out),
@@ -225,6 +226,61 @@ def test_two_concurrent_runs_on_one_out_the_second_is_exit_2(tmp_path, capsys):
         first.kill()
         first.wait()
     assert not (out / "paper" / "afb" / "metrics.json").exists()  # the refused one wrote nothing either
+
+
+@pytest.mark.parametrize("flags", [["--resume"], ["--resume", "--repair"], ["--force"]])
+def test_a_second_writer_of_a_sweep_store_is_refused_naming_the_holder(flags, tmp_path, capsys):
+    from pantilt_mj.output.lock import Lock
+    from pantilt_mj.sweep.store import scan_rows
+
+    out, sw = _synthetic_store(tmp_path)
+    sorted((out / "rows").iterdir())[0].unlink()  # rows to run again: a --resume let in would write them
+    rows = scan_rows(out).table
+    before = _tree(tmp_path)
+    with Lock(out, "sweep store") as first:  # the first writer: this process, alive, on this host
+        assert main(["sweep", str(sw), "--out", str(out), *flags, "--no-progress"]) == 2
+        err = _one_line(capsys)
+    assert f"the sweep store is in use by pid {os.getpid()} on {socket.gethostname()}" in err and str(first.path) in err
+    assert _tree(tmp_path) == before  # the store as it was: no row, no partial store, no lock left
+    scan = scan_rows(out)
+    assert not scan.damage() and scan.table.equals(rows)
+
+
+def _leaderboard(out: Path) -> list[str]:
+    return ["leaderboard", "--controllers", "afb,no_afb", "--scenarios", "paper", "--seeds", "1", "--duration", "0.05",
+            "--out", str(out), "--no-progress"]
+
+
+@pytest.mark.parametrize("held, what", [("", "leaderboard folder"), ("stores/paper", "sweep store")])
+def test_a_leaderboard_on_a_held_folder_or_store_is_refused_and_writes_nothing(held, what, tmp_path, capsys):
+    from pantilt_mj.output.lock import Lock
+
+    out = tmp_path / "lb"
+    with Lock(out / held, what) as first:
+        before = _tree(tmp_path)
+        assert main(_leaderboard(out)) == 2
+        err = _one_line(capsys)
+        assert f"the {what} is in use by pid {os.getpid()}" in err and str(first.path) in err
+        assert _tree(tmp_path) == before
+    assert not out.exists()  # the folders the locks made go with them
+
+
+def test_a_sweep_on_a_store_the_leaderboard_is_writing_is_refused(tmp_path, capsys, monkeypatch):
+    import pantilt_mj.sweep.engine as engine
+
+    out = tmp_path / "lb"
+    second: list[tuple[int, str]] = []
+
+    def meanwhile(jobs, **kw):  # noqa: ANN001, ANN003 - while the leaderboard holds its stores
+        (sweep, store), = jobs
+        second.append((main(["sweep", str(sweep.path), "--out", str(store.root), "--resume"]),
+                       capsys.readouterr().err))
+        raise KeyboardInterrupt
+    monkeypatch.setattr(engine, "execute_all", meanwhile)
+    assert main(_leaderboard(out)) == 130
+    (rc, err), = second
+    assert rc == 2 and err.count("\n") == 1 and f"the sweep store is in use by pid {os.getpid()}" in err
+    assert str(out / "stores" / "paper" / ".pantilt.lock") in err
 
 
 # -- 4. code runs only when asked ---------------------------------------------------------------------
@@ -285,6 +341,69 @@ def test_a_refused_compare_imports_nothing(tmp_path, capsys):
     assert main(["compare", str(f), "--out", str(out), "--no-record", "--no-progress"]) == 2
     assert "exists (use --force" in _one_line(capsys)
     assert not (tmp_path / "IMPORTED").exists()
+
+
+@pytest.mark.parametrize("extra, flags, needle", [
+    ("", ["--variant", "nope"], "--variant: 'nope' is not in"),
+    ('[[events]]\nkind = "payload"\nat = 0.01\nmass = 0.5\n', [], "events that change it (payload)"),
+    ("", ["--duration", "0.1"], "plant-check: the run (0.1 s) is shorter than one window (0.5 s)"),
+])
+def test_a_refused_plant_check_imports_nothing(extra, flags, needle, tmp_path, capsys):
+    f = _user_scenario(tmp_path)
+    f.write_text(f.read_text() + extra)
+    assert main(["plant-check", str(f), *flags]) == 2
+    assert needle in _one_line(capsys)
+    assert not (tmp_path / "IMPORTED").exists()
+
+
+def test_a_refused_sweep_imports_nothing(tmp_path, capsys):
+    f = _user_scenario(tmp_path)
+    sw = tmp_path / "s.toml"
+    sw.write_text(f'base = "{f}"\nvariants = ["mine"]\nbaseline = "mine"\nseeds = 1\n')
+    (tmp_path / "store").mkdir()
+    (tmp_path / "store" / "mine.txt").write_text("not a store")
+    assert main(["sweep", str(sw), "--out", str(tmp_path / "store")]) == 2  # validated, then refused
+    assert "exists and is not a sweep store" in _one_line(capsys)
+    assert not (tmp_path / "IMPORTED").exists()
+
+
+def test_the_local_cluster_listens_on_loopback_and_serves_no_dashboard_unless_asked(monkeypatch, capsys):
+    import distributed
+
+    from pantilt_mj.sweep import engine
+
+    made: list[dict] = []
+
+    class Cluster:
+        def __init__(self, **kw: object) -> None:
+            made.append(kw)
+
+    class Client:
+        dashboard_link = "http://127.0.0.1:1/status"
+
+        def __init__(self, cluster: object) -> None:
+            pass
+    monkeypatch.setattr(distributed, "LocalCluster", Cluster)
+    monkeypatch.setattr(distributed, "Client", Client)
+    engine._Cluster(1, None)
+    assert made[-1]["host"] == "127.0.0.1" and made[-1]["dashboard_address"] is None
+    pytest.importorskip("bokeh")
+    engine._Cluster(1, None, dashboard=True)
+    assert made[-1]["host"] == "127.0.0.1" and made[-1]["dashboard_address"] == "127.0.0.1:0"
+
+
+@pytest.mark.parametrize("doc, needles", [
+    ("docs/controllers.md", ["A scenario naming a module runs that module's code", "like a Python file"]),
+    ("scenarios/README.md", ["treat a scenario file from someone else like a Python file"]),
+    ("docs/sweeps.md", ["A Dask scheduler has no passwords", "Never start a\nscheduler on `0.0.0.0` without TLS",
+                        "--protocol tls"]),
+])
+def test_the_docs_say_a_scenario_is_code_and_what_a_scheduler_allows(doc, needles):
+    text = (ROOT / doc).read_text(encoding="utf-8")
+    assert all(n in text for n in needles), [n for n in needles if n not in text]
+    if doc == "docs/sweeps.md":  # every scheduler on all interfaces is a TLS one
+        for line in text.splitlines():
+            assert "--host 0.0.0.0" not in line or "--protocol tls" in line, line
 
 
 # -- 5. stores that survive damage ---------------------------------------------------------------------
@@ -425,6 +544,107 @@ def test_a_sweep_refused_for_a_full_disk_leaves_no_folder(tmp_path, capsys, monk
     assert not (tmp_path / "runs").exists()
 
 
+@pytest.fixture
+def small_disk(tmp_path):
+    """An 8 MiB tmpfs at ``tmp_path/disk`` (mounting one needs root: skipped elsewhere), unmounted afterwards."""
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    if os.geteuid() != 0 or subprocess.run(["mount", "-t", "tmpfs", "-o", "size=8M", "tmpfs", str(disk)],
+                                           capture_output=True).returncode:
+        pytest.skip("needs root, to mount a small tmpfs")
+    try:
+        yield disk
+    finally:
+        subprocess.run(["umount", "-l", str(disk)], check=True)
+
+
+def _fill(disk: Path, pages: int) -> Path:
+    """Fill ``disk`` but for ``pages`` pages; returns the filler file (remove it to make room again)."""
+    import errno
+
+    filler = disk / "filler"
+    fd = os.open(filler, os.O_WRONLY | os.O_CREAT | os.O_EXCL)
+    try:
+        while True:
+            os.write(fd, bytes(1 << 16))
+    except OSError as exc:
+        assert exc.errno == errno.ENOSPC
+    page = os.sysconf("SC_PAGE_SIZE")
+    os.ftruncate(fd, os.fstat(fd).st_size // page * page - pages * page)
+    os.close(fd)
+    return filler
+
+
+def test_a_full_disk_taking_a_lock_is_one_line_and_leaves_nothing(small_disk, capsys):
+    _fill(small_disk, 0)
+    before = _tree(small_disk)
+    assert main(["run", str(PAPER), "--out", str(small_disk / "runs"), *SHORT]) == 2
+    err = _one_line(capsys)
+    assert "cannot write the run folder's lock" in err and "no space left on device" in err
+    sw = small_disk.parent / "s.toml"
+    sw.write_text(f'base = "{PAPER}"\nvariants = ["afb", "no_afb"]\nseeds = 1\n')
+    assert main(["sweep", str(sw), "--out", str(small_disk / "store")]) == 2
+    assert "cannot write the sweep store's lock" in _one_line(capsys)
+    assert _tree(small_disk) == before  # no folder, no empty lock file to refuse the next writer
+
+
+def _files(folder: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("full", ["file size limit", "full disk, recording"])
+def test_a_full_disk_in_a_real_sweep_is_one_line_and_the_next_resume_runs_the_rest(full, tmp_path, request):
+    """On a real LocalCluster: a part file over ``ulimit -f`` (the client's write), or a tmpfs with a page left
+    for the lock (the worker's recording), is one line, exit 2, nothing half-written; room made again, the
+    next --resume runs the rows that failed, and only those."""
+    import resource
+
+    import pyarrow.compute as pc
+
+    from pantilt_mj.sweep.spec import load_sweep
+    from pantilt_mj.sweep.store import open_store, scan_rows
+
+    record = full.endswith("recording")
+    where = request.getfixturevalue("small_disk") if record else tmp_path
+    sw = tmp_path / "s.toml"
+    sw.write_text(f'base = "{PAPER}"\nvariants = ["afb", "no_afb"]\nseeds = 2\nrecord = {[0] if record else []}\n'
+                  '[[axes]]\nkey = "simulation.duration"\nvalues = [0.05]\n')
+    sweep = load_sweep(sw)
+    store = open_store(where / "store", sweep, resume=False, force=False)
+    for v in sweep.variants:  # seed 0 done before: its rows must survive both commands untouched
+        store.add({"point": 0, "seed": 0, "variant": v, "simulation_duration": 0.05, "status": "completed",
+                   "reason": "", "pan_rms_e_deg": 0.5})
+    out = store.close()
+    kept = scan_rows(out).table
+    before = _files(out)
+
+    def limit() -> None:  # the lock (a few hundred bytes) fits, a part file (about 11 kB) does not
+        resource.setrlimit(resource.RLIMIT_FSIZE, (4096, 4096))
+    filler = _fill(where, 1) if record else None
+    argv = [sys.executable, "-m", "pantilt_mj.cli", "sweep", str(sw), "--out", str(out), "--resume", "--workers", "1",
+            "--no-progress"]
+    env = {**os.environ, "PANTILT_MJ_SWEEP_FLUSH_S": "0"}  # every row is written as it comes
+    proc = subprocess.run(argv, capture_output=True, text=True, timeout=300, cwd=tmp_path, env=env,
+                          preexec_fn=None if record else limit)
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.count("\n") == 1 and proc.stderr.startswith("error: ") and "Traceback" not in proc.stderr
+    assert ("cannot write the recording (0 bytes free on the disk" if record else "file too large") in proc.stderr, \
+        proc.stderr
+    assert _files(out) == before  # no row, no recording, no hidden file half-written; the manifest as it was
+    if filler is not None:
+        filler.unlink()
+    proc = subprocess.run(argv, capture_output=True, text=True, timeout=300, cwd=tmp_path, env=env)
+    assert proc.returncode == 0, proc.stderr
+    scan = scan_rows(out)
+    rows = scan.table.to_pylist()
+    assert not scan.damage() and len(rows) == 4 and scan.table.filter(pc.equal(scan.table["seed"], 0)).equals(kept)
+    assert {(r["variant"], r["seed"]) for r in rows if r["status"] == "completed"} == {
+        (v, s) for v in sweep.variants for s in (0, 1)}
+    if record:
+        assert sorted(p.name for p in (out / "rrd").iterdir()) == ["p0_s1_afb.rrd", "p0_s1_no_afb.rrd"]
+
+
 # -- 6. sweep specs that cannot lie --------------------------------------------------------------------
 
 @pytest.mark.parametrize("body, needle", [
@@ -453,6 +673,7 @@ def test_a_sweep_spec_that_would_lie_is_refused(body, needle, tmp_path, capsys):
     assert needle in _one_line(capsys) and not (tmp_path / "store").exists()
 
 
+@pytest.mark.slow
 def test_validating_a_large_grid_is_linear_in_the_axes(tmp_path, monkeypatch):
     from pantilt_mj.sweep import spec as spec_mod
 
@@ -475,3 +696,137 @@ def test_workers_above_the_cores_warn_and_are_capped(capsys):
     assert _capped_workers(cores) == cores and not capsys.readouterr().err
     assert _capped_workers(1000 * cores) == WORKERS_PER_CORE * cores
     assert "warning: --workers" in capsys.readouterr().err
+
+
+# -- 7. one line, never a traceback ------------------------------------------------------------------------
+
+_SERIES = {"rms_e_deg_per_period": [1.0, 0.5], "rms_tau_per_period": [0.1, 0.1]}
+
+
+def _compare_json(pan: object = _SERIES, name: str = "afb") -> str:
+    return json.dumps({"scenario": "paper", "variants": {name: {"label": "x", "axes": {"pan": pan, "tilt": _SERIES}}}})
+
+
+def _with(key: str, raw: str) -> str:
+    """A compare.json whose pan ``key`` is the JSON text ``raw`` (NaN, Infinity, integers no float holds)."""
+    other = next(k for k in _SERIES if k != key)
+    return _compare_json("@").replace('"@"', f'{{"{key}": {raw}, "{other}": [1.0]}}')
+
+
+@pytest.mark.parametrize("text, needle", [
+    ("{", "cannot read compare.json: Expecting property name"),
+    (b"\xff\xfe{}", "cannot read compare.json: 'utf-8' codec can't decode"),
+    ("[" * 100_000 + "]" * 100_000, "cannot read compare.json: nested too deeply"),
+    ("", "cannot read compare.json: Expecting value"),
+    ("[]", "no variants in this compare.json"),
+    ("null", "no variants in this compare.json"),
+    ('"compare"', "no variants in this compare.json"),
+    ("{}", "no variants in this compare.json"),
+    ('{"variants": []}', "no variants in this compare.json"),
+    ('{"variants": {}}', "no variants in this compare.json"),
+    ('{"variants": {"afb": 3}}', "variant 'afb': axes.pan: missing or not a table"),
+    ('{"variants": {"afb": {"label": "x"}}}', "variant 'afb': axes.pan: missing or not a table"),
+    ('{"variants": {"afb": {"axes": [1, 2]}}}', "variant 'afb': axes.pan: missing or not a table"),
+    ('{"variants": {"afb": {"axes": {"pan": {}}}}}', "variant 'afb': axes.pan.rms_e_deg_per_period: not a list"),
+    (_compare_json(pan="pan"), "variant 'afb': axes.pan: missing or not a table"),
+    (_compare_json(pan={"rms_e_deg_per_period": [1.0]}), "variant 'afb' has no rms_tau_per_period (made by an older"),
+    (_with("rms_e_deg_per_period", '"1, 2"'), "axes.pan.rms_e_deg_per_period: not a list of numbers from 0 to 1e+100"),
+    (_with("rms_e_deg_per_period", "[NaN]"), "axes.pan.rms_e_deg_per_period: not a list of numbers"),
+    (_with("rms_e_deg_per_period", "[Infinity]"), "axes.pan.rms_e_deg_per_period: not a list of numbers"),
+    (_with("rms_e_deg_per_period", "[1e400]"), "axes.pan.rms_e_deg_per_period: not a list of numbers"),
+    (_with("rms_e_deg_per_period", "[1" + "0" * 400 + "]"), "axes.pan.rms_e_deg_per_period: not a list of numbers"),
+    (_with("rms_e_deg_per_period", "[1e308, 1e-308]"), "axes.pan.rms_e_deg_per_period: not a list of numbers"),
+    (_with("rms_e_deg_per_period", "[-1.0]"), "axes.pan.rms_e_deg_per_period: not a list of numbers"),
+    (_with("rms_tau_per_period", '["0.1"]'), "axes.pan.rms_tau_per_period: not a list of numbers"),
+    (_with("rms_tau_per_period", "[true]"), "axes.pan.rms_tau_per_period: not a list of numbers"),
+    (_with("rms_tau_per_period", "[[0.1]]"), "axes.pan.rms_tau_per_period: not a list of numbers"),
+    (_with("rms_tau_per_period", "[null]"), "axes.pan.rms_tau_per_period: not a list of numbers"),
+    (_with("rms_tau_per_period", "[1e200, 0.0]"), "axes.pan.rms_tau_per_period: not a list of numbers"),
+    (_compare_json(name="a\nb", pan=None), "variant 'a\\nb': axes.pan: missing or not a table"),
+    (_compare_json(name="v" * 5000, pan=None), "variant 'vvvv"),
+    (_compare_json(pan={"rms_e_deg_per_period": [], "rms_tau_per_period": []}).replace(
+        json.dumps(_SERIES), json.dumps({k: [] for k in _SERIES})), "no full period in these runs, nothing to plot"),
+], ids=["not_json", "not_utf8", "nested_too_deep", "empty_file", "array", "null", "string", "no_variants_key",
+    "variants_a_list", "variants_empty", "variant_a_number", "variant_without_axes", "axes_a_list",
+    "axis_without_series", "axis_a_string", "no_tau_series", "series_a_string", "nan", "infinity", "float_overflow",
+    "integer_no_float_holds", "beyond_matplotlib_ticks", "negative_rms", "number_as_string", "bool", "nested_list",
+    "null_value", "tau_beyond_the_bound", "name_with_newline", "name_5000_chars", "no_full_period"])
+def test_plot_of_a_malformed_compare_json_is_one_line(text, needle, tmp_path, capsys):
+    cj = tmp_path / "compare.json"
+    cj.write_bytes(text if isinstance(text, bytes) else text.encode())
+    png = tmp_path / "curves.png"
+    assert main(["plot", str(cj), str(png)]) == 2
+    err = _one_line(capsys)
+    assert needle in err and len(err) < 400, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["compare.json"]  # no PNG, no staged file
+
+
+def test_plot_of_a_variant_it_lacks_names_the_variants_on_one_line(tmp_path, capsys):
+    cj = tmp_path / "compare.json"
+    cj.write_text(_compare_json(name="a\nb"))
+    assert main(["plot", str(cj), str(tmp_path / "c.png"), "--variants", "nope\nx"]) == 2
+    assert "--variants: 'nope\\nx' is not in" in _one_line(capsys)
+
+
+def test_plot_of_a_well_formed_compare_json_draws(tmp_path, capsys):  # the cases above fail for their one flaw
+    cj = tmp_path / "compare.json"
+    cj.write_text(_compare_json())
+    assert main(["plot", str(cj), str(tmp_path / "c.png")]) == 0
+    assert (tmp_path / "c.png").read_bytes().startswith(b"\x89PNG") and not capsys.readouterr().err
+
+
+class _Http:
+    """An HTTP server on a free loopback port (it speaks HTTP, not Dask), counting the connections it gets."""
+
+    def __enter__(self) -> int:
+        import threading
+        from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+
+        self.connections = 0
+        outer = self
+
+        class Handler(BaseHTTPRequestHandler):
+            def handle(self) -> None:
+                outer.connections += 1
+                super().handle()
+
+            def log_message(self, *a: object) -> None:
+                pass
+        self.server = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+        self.server.daemon_threads = True
+        threading.Thread(target=self.server.serve_forever, daemon=True).start()
+        return self.server.server_address[1]
+
+    def __exit__(self, *exc: object) -> None:
+        self.server.shutdown()
+        self.server.server_close()
+
+
+class _Silent:
+    """A loopback port held by a socket that does not listen: a connection to it is refused."""
+
+    def __enter__(self) -> int:
+        self.sock = socket.socket()
+        self.sock.bind(("127.0.0.1", 0))
+        return self.sock.getsockname()[1]
+
+    def __exit__(self, *exc: object) -> None:
+        self.sock.close()
+
+
+@pytest.mark.parametrize("server", [_Http, _Silent])
+@pytest.mark.parametrize("command", ["sweep", "tune"])
+def test_a_scheduler_address_where_no_dask_scheduler_answers_gives_up_in_one_line(server, command, tmp_path, capsys):
+    sw = tmp_path / "s.toml"
+    sw.write_text(f'base = "{PAPER}"\nvariants = ["afb", "no_afb"]\nseeds = 1\n')
+    out = tmp_path / "out"
+    argv = [str(sw)] if command == "sweep" else [str(PAPER), "--variant", "pd", "--trials", "1"]
+    there = server()
+    with there as port:
+        address = f"tcp://127.0.0.1:{port}"
+        assert main([command, *argv, "--scheduler", address, "--scheduler-timeout", "0.5", "--out", str(out),
+                     "--no-progress"]) == 2
+    err = _one_line(capsys)
+    assert f"--scheduler: cannot connect to {address}: no Dask scheduler answered within 0.5 s" in err
+    assert server is _Silent or there.connections >= 1  # the HTTP server was reached, and did not hold us
+    assert not out.exists()  # no empty store, no study

@@ -2,7 +2,8 @@
 recording and status helpers of run and compare, and the exit codes.
 
 Exit codes: 0 success; 1 ``compare --check`` found an expectation that does not hold; 2 bad input
-(one line on stderr, nothing already written lost); 3 a run diverged; 4 an internal error (a bug:
+(one line on stderr, nothing already written lost); 3 a run diverged or failed (a user's controller
+raised: its traceback in error.txt beside the run's metrics); 4 an internal error (a bug:
 traceback on stderr, nothing already written lost); 130 interrupted (Ctrl-C): partial results in
 ``*.partial.*`` files, the previous results untouched.
 """
@@ -20,6 +21,7 @@ from ..errors import UserError
 from ..names import shown
 from ..output.files import DEFAULT_CONNECT_TIMEOUT, Outputs
 from ..output.lock import Lock
+from ..sweep import SCHEDULER_TIMEOUT_S
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..scenario.schema import Scenario
@@ -87,6 +89,23 @@ MAX_DELAY_TICKS = 1000  # as simulation.compute_delay_ticks allows
 DELAY_TICKS = flag_type(int_at_least(0, MAX_DELAY_TICKS), f"a non-negative integer up to {MAX_DELAY_TICKS}")
 
 
+def scheduler_flags(s: argparse.ArgumentParser) -> None:
+    """--scheduler and --scheduler-timeout (sweep, tune)."""
+    s.add_argument("--scheduler", metavar="ADDRESS", help="submit to a running Dask scheduler, tcp://HOST:PORT")
+    s.add_argument("--scheduler-timeout", type=SECONDS, metavar="S",
+                   help="give up when the --scheduler has not answered after S seconds "
+                        f"(default {SCHEDULER_TIMEOUT_S:g})")
+
+
+def scheduler_timeout(args: argparse.Namespace) -> float:
+    """--scheduler-timeout, or its default; a one-line error without --scheduler."""
+    if args.scheduler_timeout is None:
+        return SCHEDULER_TIMEOUT_S
+    if not args.scheduler:
+        raise UserError("--scheduler-timeout: only with --scheduler")
+    return args.scheduler_timeout
+
+
 def progress_flag(s: argparse.ArgumentParser) -> None:
     s.add_argument("--no-progress", action="store_true",
                    help="no progress bar (it is off anyway when stderr is not a terminal)")
@@ -142,13 +161,15 @@ def check_duration(args: argparse.Namespace, sc) -> None:  # noqa: ANN001
                         f"of {sc.path}, got {args.duration:g}")
 
 
-def preflight(sc, variants: Sequence[str], args: argparse.Namespace) -> None:  # noqa: ANN001
-    """Build every variant's closed loop (model, overrides, events) before any output is touched."""
+def preflight(sc, variants: Sequence[str], args: argparse.Namespace, keep_record: bool) -> dict:  # noqa: ANN001
+    """Build every variant's closed loop (model, overrides, events) before any output is touched; returns
+    the loops of users' controllers, for the run to use (their class is built once per run). ``keep_record``:
+    as the run will (:func:`pantilt_mj.runner.build_loop`; False allocates one window, whatever the duration)."""
     from ..runner import build_loop
 
     check_duration(args, sc)
-    for v in variants:
-        build_loop(sc, v, seed=args.seed, duration=args.duration, keep_record=False)  # checks, allocates little
+    loops = {v: build_loop(sc, v, seed=args.seed, duration=args.duration, keep_record=keep_record) for v in variants}
+    return {v: lp for v, lp in loops.items() if hasattr(lp.law, "sources")}
 
 
 def check_viewer_flags(args: argparse.Namespace) -> None:
@@ -179,7 +200,15 @@ def check_viewer_flags(args: argparse.Namespace) -> None:
 
 
 def exit_for(status: str) -> int:
-    return EXIT_DIVERGED if status == "diverged" else 0
+    return EXIT_DIVERGED if status in ("diverged", "failed") else 0
+
+
+def error_file(outputs: Outputs, out: Path, vr=None) -> None:  # noqa: ANN001 - a runner.VariantRun
+    """A failed run's traceback goes to ``out/error.txt``; declared (as obsolete) before the run, written after."""
+    if vr is None:
+        outputs.discard(out / "error.txt")
+    elif vr.result.traceback:
+        outputs.write_text(out / "error.txt", vr.result.traceback)
 
 
 def status_line(name: str, variant: str, metrics: dict) -> str:

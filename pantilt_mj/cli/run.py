@@ -10,8 +10,8 @@ from pathlib import Path
 from ..errors import UserError
 from ..output.files import DEFAULT_CONNECT_TIMEOUT, Outputs
 from .common import (EXIT_INTERRUPTED, SCENARIO_HELP, SECONDS, add_command, chain, check_viewer_flags,
-                     declare_recording, engine_override, exit_for, load, lock, log_run, log_to, out_top, preflight,
-                     print_status, progress_flag, recorder, run_flags, wrote)
+                     declare_recording, engine_override, error_file, exit_for, load, lock, log_run, log_to, out_top,
+                     preflight, print_status, progress_flag, recorder, run_flags, wrote)
 from .compare import _Progress
 
 
@@ -85,8 +85,10 @@ def run(args: argparse.Namespace) -> int:
     lock(args, out.parent, "run folder")
     outputs = Outputs(force=args.force, root=out_top(args))
     outputs.add(out / "metrics.json")
+    error_file(outputs, out)
     declare_recording(outputs, out / "run.rrd", args.no_record)
-    preflight(sc, [variant], args)  # builds the controller: a user's module is imported only now
+    # builds the controller (a user's module is imported only now), one window: the run keeps no record
+    loops = preflight(sc, [variant], args, keep_record=False)
     _check_room(args, sc, out, 1)
     duration = args.duration or sc.simulation.duration
     progress = _Progress(duration, enabled=not args.no_progress and sys.stderr.isatty())
@@ -96,7 +98,8 @@ def run(args: argparse.Namespace) -> int:
             try:
                 vr = run_variant(sc, variant, seed=args.seed, duration=args.duration, keep_record=False,
                                  on_chunk=chain(log_to(rec, "run", always=True),
-                                                 progress.start(variant, 1.0 / sc.simulation.control_rate)))
+                                                progress.start(variant, 1.0 / sc.simulation.control_rate)),
+                                 loop=loops.get(variant))
             except KeyboardInterrupt as exc:
                 progress.close()
                 partial = getattr(exc, "partial", None)  # runner.RunInterrupted: the run up to Ctrl-C
@@ -114,6 +117,7 @@ def run(args: argparse.Namespace) -> int:
                 return EXIT_INTERRUPTED
             progress.close()
             outputs.write_json(out / "metrics.json", vr.metrics)
+            error_file(outputs, out, vr)
             log_run(rec, "run", vr)
             if rec is not None:
                 rec.finish(vr.metrics)
