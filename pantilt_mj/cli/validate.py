@@ -29,8 +29,9 @@ def run(args: argparse.Namespace) -> int:
     for p in args.files:
         try:
             sc = load(p)
-            for v in sc.variants:  # builds plant, observer and law, and compiles the events over the whole run;
-                build_loop(sc, v, user_code=args.import_code)  # a user's module found, imported only with --import
+            for v in sc.variants:  # builds plant, observer and law, and compiles the events over the whole run
+                # (one window of it allocated); a user's module found, imported only with --import
+                build_loop(sc, v, user_code=args.import_code, keep_record=False)
         except UserError as exc:  # report every bad file, not just the first, and every problem in a file
             for problem in getattr(exc, "problems", [str(exc)]):
                 print(f"error: {problem}", file=sys.stderr)

@@ -304,7 +304,8 @@ class MetricsStream:
         return out
 
     def window(self) -> dict[str, object]:
-        """:func:`window_metrics` from ``t_from``."""
+        """metrics.json's ``from_first_event``: the Table 1-2 criteria over the ticks at or after ``t_from`` (s), a
+        scenario's stress window."""
         w = self.from_event
         axes = {name: w.axis(j) for j, name in enumerate(JOINTS)}
         return {"t_from": self.t_from, "ticks": int(w.ticks), "axes": axes}
