@@ -159,8 +159,8 @@ def test_run_prints_its_headline_figures(tmp_path):
 
 
 def test_the_soak_for_20_periods_completes_and_learns():
-    # scenarios/soak.toml is 1000 periods; CI runs its first 20 (the full run: docs/long-runs.md)
-    sc = load_scenario(ROOT / "scenarios" / "soak.toml")
+    # scenarios/long/soak.toml is 1000 periods; CI runs its first 20 (the full run: docs/long-runs.md)
+    sc = load_scenario(ROOT / "scenarios" / "long" / "soak.toml")
     assert sc.simulation.duration == pytest.approx(1000 * 2 * math.pi)
     for v in ("afb", "no_afb"):
         m = run_variant(sc, v, duration=20 * 2 * math.pi, keep_record=False).metrics

@@ -60,7 +60,7 @@ CHATTER_CUTOFF_HZ = 3.0
 # ticks: up to this many the τ column is kept for the exact spectrum (16 MiB for two axes), beyond it Welch
 CHATTER_EXACT_TICKS = 1 << 20
 CHATTER_SEGMENT_TICKS = 1 << 16  # ticks per Welch segment (65.5 s at 1 kHz: 0.015 Hz resolution)
-LAST_PERIODS = 100  # periods of ``last_periods``: a long run's settled figures (scenarios/soak.toml)
+LAST_PERIODS = 100  # periods of ``last_periods``: a long run's settled figures (scenarios/long/soak.toml)
 
 
 def _rms(x: np.ndarray) -> np.ndarray:
