@@ -128,7 +128,7 @@ def run(args: argparse.Namespace) -> int:
     if multi:
         outputs.add(*_robustness_targets(top))
     # builds the controllers: a user's module is imported only once the outputs are free; their loops then run
-    loops = {sc.name: preflight(sc, list(sc.variants), args) for sc in scenarios}
+    loops = {sc.name: preflight(sc, list(sc.variants), args, keep_record=not args.no_record) for sc in scenarios}
     length = {sc.name: args.duration or sc.simulation.duration for sc in scenarios}
     progress = _Progress(sum(length[sc.name] * len(sc.variants) for sc in scenarios),
                          enabled=not args.no_progress and sys.stderr.isatty())
@@ -145,6 +145,7 @@ def run(args: argparse.Namespace) -> int:
                     for v in sc.variants:
                         on_chunk = chain(progress.start(f"{sc.name} [{v}]", dt), log_to(rec, v))
                         vr = run_variant(sc, v, seed=args.seed, duration=args.duration, on_chunk=on_chunk,
+                                         keep_record=rec is not None,  # without a recording: bounded memory
                                          loop=loops[sc.name].pop(v, None))
                         progress.finish(length[sc.name])
                         runs[v] = vr
