@@ -110,8 +110,8 @@ def _disturbance_table(rows: list[tuple[str, str]], scenario: str) -> Callable[[
 
         d = json.loads((tmp / scenario / "compare.json").read_text())
         b = d["baseline"]
-        out = [f"| controller (default gains, one rule for all) | disturbance RMS e pan ÷ {b}'s | tilt ÷ {b}'s "
-               f"| disturbance RMS τ pan ÷ {b}'s |", "|---|---|---|---|"]
+        out = [f"| controller (default gains, one rule) | RMS e pan ÷ {b} | tilt ÷ {b} | RMS τ pan ÷ {b} |",
+               "|---|---|---|---|"]
         for key, what in rows:
             r = {ax: d["ratios"][key][ax]["disturbance"] for ax in ("pan", "tilt")}
             out.append(f"| {what} | {r['pan']['rms_e_deg']:.2f} | {r['tilt']['rms_e_deg']:.2f} "
@@ -143,7 +143,7 @@ def _accel_source_table(stdout: str, tmp: Path) -> str:
     out = ["| q̂̈ from | variant | RMS e, deg | RMS τ, N·m | chatter τ, N·m | final Ĵ ÷ (J + D_jj) |",
            "|---|---|---|---|---|---|"]
     for src in ("observer", "sensor"):
-        for v, what in (("afb", "printed law"), ("afb_projected", "printed law, Ĵ ≤ 0.7 (J + D_jj)")):
+        for v, what in (("afb", "printed law"), ("afb_projected", "printed law, Ĵ ≤ 0.7")):
             r = rows[(v, src)]
             out.append(f"| {src} | {what} | {pair(r, 'rms_e_deg')} | {pair(r, 'rms_tau', '.2f')} "
                        f"| {pair(r, 'chatter_tau', '.2f')} | {pair(r, 'J_hat', '.2f', True)} |")
