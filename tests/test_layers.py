@@ -165,3 +165,15 @@ def test_docs_import_only_documented_names():
                     if n.split(";")[0] and not hasattr(m, n.split(";")[0].strip()):
                         bad.append(f"{f.name}: {mod.strip()}.{n}")
     assert not bad, "\n".join(bad)
+
+
+def test_the_wheel_lists_every_subpackage() -> None:
+    """pyproject.toml names the packages a wheel holds one by one: a subpackage missing there is missing
+    from an installed pantilt-mj (`.ci/run`'s wheel check found output.recording absent)."""
+    import tomllib
+
+    root = Path(__file__).resolve().parent.parent
+    listed = set(tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    here = {".".join(p.parent.relative_to(root).parts) for p in (root / "pantilt_mj").rglob("__init__.py")
+            if "__pycache__" not in p.parts}
+    assert here <= listed, sorted(here - listed)
