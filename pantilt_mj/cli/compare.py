@@ -9,8 +9,7 @@ from pathlib import Path
 
 from ..errors import UserError
 from ..output.files import Outputs
-from ..output.report import (WIDTH, format_attribution, format_disturbance, format_estimates, format_learning_curves, format_robustness,
-                             format_tables, robustness_entry, robustness_files)
+from ..output.report import WIDTH, format_robustness, format_scenario, robustness_entry, robustness_files
 from .common import (EXIT_CHECK, EXIT_DIVERGED, EXIT_INTERRUPTED, SCENARIO_HELP, add_command, chain,
                      declare_recording, engine_override, error_file, load, lock, log_run, log_to, out_top, preflight,
                      progress_flag, record_file, record_file_on, record_signals, recorder, run_flags, status_line,
@@ -31,27 +30,6 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                         "everything either way)")
     progress_flag(s)
     run_flags(s)
-
-
-def _print_scenario(sc: object, summary: dict, runs: dict, out: Path, wide: bool = False) -> None:
-    """The single-scenario report: Tables 1-2, the attribution, learning curves, adaptive estimates."""
-    labels = {k: (v.label or k) for k, v in sc.variants.items()}  # type: ignore[attr-defined]
-    head = f"{sc.name}: {sc.description}" if sc.description else sc.name  # type: ignore[attr-defined]
-    print("\n" + (head if wide else "\n".join(textwrap.wrap(head, WIDTH))) + "\n")
-    print(format_tables(summary, labels, wide))
-    if "attribution" in summary:
-        print(format_attribution(summary["attribution"], wide) + "\n")
-    curves = {name: {ax: r.metrics["axes"][ax]["rms_e_deg_per_period"] for ax in r.metrics["axes"]}
-              for name, r in runs.items()}
-    print(format_learning_curves(curves, labels, wide) + "\n")
-    estimates = {name: r.metrics["axes"] for name, r in runs.items()
-                 if r.metrics.get("controller", "hybrid") in ("hybrid", "adaptive")}  # kinds with adaptive estimates
-    if estimates:
-        print(format_estimates(estimates, labels))
-    disturbance = {name: {ax: a["disturbance"] for ax, a in r.metrics["axes"].items()} for name, r in runs.items()
-                   if all("disturbance" in a for a in r.metrics["axes"].values())}  # runs with torque events
-    if disturbance:
-        print("\n" + format_disturbance(disturbance, labels))
 
 
 def _check_line(ok: bool, metric: str, detail: str, wide: bool) -> str:
@@ -158,7 +136,7 @@ def run(args: argparse.Namespace) -> int:
                     entries.append(robustness_entry(sc, summary))
                 else:
                     progress.close()
-                    _print_scenario(sc, summary, runs, out, args.wide)
+                    print(format_scenario(sc, summary, {n: r.metrics for n, r in runs.items()}, args.wide))
                 if any(r.metrics["status"] in ("diverged", "failed") and sc.expect.status_for(n) != r.metrics["status"]
                        for n, r in runs.items()):
                     code = max(code, EXIT_DIVERGED)

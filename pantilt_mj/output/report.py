@@ -8,6 +8,7 @@ Formatting only; the numbers come from :mod:`pantilt_mj.sim.metrics` and
 from __future__ import annotations
 
 import json
+import textwrap
 import unicodedata
 from pathlib import Path
 
@@ -15,7 +16,7 @@ from .files import atomic_write_json
 
 __all__ = ["write_json", "format_tables", "format_attribution", "robustness_entry", "format_robustness",
            "robustness_files", "format_learning_curves", "format_estimates", "format_disturbance", "display_width",
-           "WIDTH"]
+           "format_scenario", "WIDTH"]
 
 #: the terminal width every default table fits (``--wide``: the full layouts, wider)
 WIDTH = 100
@@ -371,3 +372,24 @@ def robustness_files(entries: list[dict]) -> dict[str, str]:
     cols.update({f"dist_{ax}_{c}": f"{h}, run less its undisturbed twin" for ax, c, h in _ROB_DIST})
     return {"robustness.csv": buf.getvalue(),
             "robustness.json": json.dumps({"columns": cols, "scenarios": entries}, indent=2, allow_nan=False) + "\n"}
+
+
+def format_scenario(sc: object, summary: dict, metrics: dict[str, dict], wide: bool = False) -> str:
+    """``compare``'s report of one scenario (what it prints): its heading, Tables 1-2, the attribution, the
+    learning curves, the adaptive estimates and the disturbance table. ``metrics``: variant → its metrics.json."""
+    labels = {k: (v.label or k) for k, v in sc.variants.items()}  # type: ignore[attr-defined]
+    head = f"{sc.name}: {sc.description}" if sc.description else sc.name  # type: ignore[attr-defined]
+    parts = ["\n" + (head if wide else "\n".join(textwrap.wrap(head, WIDTH))) + "\n", format_tables(summary, labels, wide)]
+    if "attribution" in summary:
+        parts.append(format_attribution(summary["attribution"], wide) + "\n")
+    curves = {name: {ax: m["axes"][ax]["rms_e_deg_per_period"] for ax in m["axes"]} for name, m in metrics.items()}
+    parts.append(format_learning_curves(curves, labels, wide) + "\n")
+    estimates = {name: m["axes"] for name, m in metrics.items()
+                 if m.get("controller", "hybrid") in ("hybrid", "adaptive")}  # kinds with adaptive estimates
+    if estimates:
+        parts.append(format_estimates(estimates, labels))
+    disturbance = {name: {ax: a["disturbance"] for ax, a in m["axes"].items()} for name, m in metrics.items()
+                   if all("disturbance" in a for a in m["axes"].values())}  # runs with torque events
+    if disturbance:
+        parts.append("\n" + format_disturbance(disturbance, labels))
+    return "\n".join(parts)
