@@ -17,6 +17,7 @@ PKG = Path(__file__).resolve().parents[1] / "pantilt_mj"
 
 #: lowest first; a module may import its own layer and any layer before it
 LAYERS = ["ground", "plant", "sensing", "control", "sim", "scenario", "output", "runner", "analysis", "sweep",
+          "experiments",
           "cli"]
 ROOT_MODULES = {"__init__": "ground", "trajectory": "ground", "errors": "ground", "library": "ground",
                 "kernel_cache": "ground", "names": "ground",

@@ -41,6 +41,7 @@ COMMANDS = (
     "sensitivity",
     "estimators",
     "tune",
+    "experiments",
 )
 
 DESCRIPTION = """\

@@ -1,0 +1,92 @@
+"""Running jobs: in this process (one worker, no scheduler) or on a Dask cluster (the sweep engine's).
+
+Every job's out is the same either way (jobs are pure functions of their args); ``cost_s`` is the wall time
+each took, kept so that ``verify`` can fill its time budget, never compared.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from collections.abc import Callable
+
+from .base import ExperimentError, Job, Row, evaluate
+
+__all__ = ["timed", "execute"]
+
+
+def timed(j: Job) -> Row:
+    """One job run here: its row (``out`` and ``cost_s``)."""
+    t0 = time.perf_counter()
+    try:
+        out = evaluate(j)
+    except ExperimentError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - named with its job, then re-raised as a bug or a user error
+        exc.add_note(f"experiment job {j['id']} ({j['kind']}): {j['args']}")
+        raise
+    return {**j, "out": out, "cost_s": round(time.perf_counter() - t0, 3)}
+
+
+def _bar(total: int, label: str, enabled: bool):  # noqa: ANN202 - tqdm or None
+    if not enabled or total == 0:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="job", desc=label, file=sys.stderr, dynamic_ncols=True, smoothing=0.05)
+
+
+def execute(jobs: list[Job], workers: int | None = 1, scheduler: str | None = None, progress: bool = False,
+            label: str = "") -> list[Row]:
+    """Every job's row, in the order of ``jobs``: here one after another (``workers`` 1, no ``scheduler``),
+    else on a LocalCluster of ``workers`` processes (default one per core) or the cluster at ``scheduler``."""
+    bar = _bar(len(jobs), label, progress and sys.stderr.isatty())
+    tick: Callable[[], None] = (lambda: bar.update(1)) if bar is not None else (lambda: None)
+    try:
+        if not jobs:
+            return []
+        if scheduler is None and (workers or os.cpu_count() or 1) == 1:
+            rows = []
+            for j in jobs:
+                rows.append(timed(j))
+                tick()
+            return rows
+        return _on_cluster(jobs, workers, scheduler, tick)
+    finally:
+        if bar is not None:
+            bar.close()
+
+
+def _on_cluster(jobs: list[Job], workers: int | None, scheduler: str | None, tick: Callable[[], None]) -> list[Row]:
+    from distributed import as_completed
+
+    from ..sweep.engine import WINDOW_PER_THREAD, _Cluster
+
+    cl = _Cluster(workers, scheduler)
+    try:
+        window = WINDOW_PER_THREAD * cl.threads()
+        todo = iter(enumerate(jobs))
+        index: dict[str, int] = {}
+        rows: list[Row | None] = [None] * len(jobs)
+
+        def submit(i: int, j: Job):  # noqa: ANN202 - a distributed.Future
+            key = f"pantilt-exp-{i}-{os.urandom(4).hex()}"
+            index[key] = i
+            return cl.client.submit(timed, j, key=key, pure=False)
+
+        ac = as_completed([submit(*first)] if (first := next(todo, None)) else [])
+        for _ in range(window - 1):
+            nxt = next(todo, None)
+            if nxt is None:
+                break
+            ac.add(submit(*nxt))
+        for fut in ac:
+            rows[index.pop(fut.key)] = fut.result()
+            tick()
+            nxt = next(todo, None)
+            if nxt is not None:
+                ac.add(submit(*nxt))
+        return [r for r in rows if r is not None]
+    finally:
+        cl.close()

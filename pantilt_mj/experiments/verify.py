@@ -1,0 +1,142 @@
+"""Verify stored results: a stratified sample of rows rerun, each equal to the stored one to the bit.
+
+The sample: each experiment's rows are grouped into strata (:meth:`Experiment.stratum_of`: a scenario ×
+variant, else a job kind) and each stratum's rows put in one fixed order (shuffled by the experiment's
+name). Verification takes rounds: in round ``r`` every stratum of every experiment offers its row number
+``seed + r`` (modulo its size), experiments in turn and each one's strata starting at ``seed`` too, so every
+scenario × variant of an experiment comes before any second row of one. Rows are taken while their stored
+cost fits the time budget. ``seed`` defaults to the commit's number (``git rev-list --count HEAD``): each
+commit checks the next rows of every stratum, and successive commits together cover them all.
+
+A result whose definition or inputs changed is *stale* (:func:`pantilt_mj.experiments.results.stale_reasons`);
+verify names it with the command that regenerates it, and reruns none of its rows (they are not what the
+definition runs any more).
+"""
+
+from __future__ import annotations
+
+import random
+import subprocess
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .base import Experiment, Row, canonical
+from .execute import execute
+from .results import load, stale_reasons
+
+__all__ = ["plan", "verify", "Verdict", "commit_seed", "STARTUP_S"]
+
+#: seconds a verify spends before its first row (a LocalCluster's start, each worker's kernels loading)
+STARTUP_S = 20.0
+
+
+def commit_seed(root: Path) -> int:
+    """The number of commits up to HEAD (0 outside git)."""
+    try:
+        p = subprocess.run(["git", "rev-list", "--count", "HEAD"], cwd=root, capture_output=True, text=True,
+                           timeout=30)
+        return int(p.stdout.strip()) if p.returncode == 0 else 0
+    except (OSError, subprocess.SubprocessError, ValueError):
+        return 0
+
+
+def _strata(exp: Experiment, rows: list[Row]) -> list[list[Row]]:
+    groups: dict[str, list[Row]] = {}
+    for r in rows:
+        groups.setdefault(exp.stratum_of(r), []).append(r)
+    rng = random.Random(exp.name)
+    out = []
+    for key in groups:
+        g = list(groups[key])
+        rng.shuffle(g)
+        out.append(g)
+    return out
+
+
+def plan(stored: dict[str, tuple[Experiment, list[Row]]], seed: int, budget_s: float, workers: int,
+         match: str | None = None) -> list[tuple[str, Row]]:
+    """The rows to rerun: (experiment name, stored row), within ``budget_s`` of wall time on ``workers``."""
+    strata = {}
+    for name, (exp, rows) in stored.items():
+        rows = [r for r in rows if match is None or match in r["id"]]
+        s = _strata(exp, rows)
+        if s:
+            k = seed % len(s)
+            strata[name] = s[k:] + s[:k]
+    taken: list[tuple[str, Row]] = []
+    seen: set[tuple[str, str]] = set()
+    room = max(0.0, budget_s - STARTUP_S) * max(1, workers)
+    spent = 0.0
+    depth = max((len(g) for s in strata.values() for g in s), default=0)
+    for r in range(depth):
+        for name, s in strata.items():
+            for g in s:
+                if r >= len(g):
+                    continue
+                row = g[(seed + r) % len(g)]
+                if (name, row["id"]) in seen:
+                    continue
+                cost = float(row.get("cost_s") or 1.0)
+                if spent + cost > room:
+                    continue
+                seen.add((name, row["id"]))
+                spent += cost
+                taken.append((name, row))
+    return taken
+
+
+@dataclass
+class Verdict:
+    """What verify found: per experiment, rows checked of rows stored; mismatches (id, the first key whose
+    value differs, stored, rerun); stale results with their reasons; missing results."""
+
+    checked: dict[str, tuple[int, int]] = field(default_factory=dict)
+    mismatches: dict[str, list[tuple[str, str, object, object]]] = field(default_factory=dict)
+    stale: dict[str, list[str]] = field(default_factory=dict)
+    predicted_s: float = 0.0
+
+    @property
+    def ok(self) -> bool:
+        return not self.mismatches and not self.stale
+
+
+def _first_difference(a: object, b: object, where: str = "") -> tuple[str, object, object]:
+    if isinstance(a, dict) and isinstance(b, dict):
+        for k in sorted(a.keys() | b.keys()):
+            if canonical(a.get(k)) != canonical(b.get(k)):
+                return _first_difference(a.get(k), b.get(k), f"{where}.{k}" if where else k)
+    if isinstance(a, list) and isinstance(b, list) and len(a) == len(b):
+        for i, (x, y) in enumerate(zip(a, b)):
+            if canonical(x) != canonical(y):
+                return _first_difference(x, y, f"{where}.{i}")
+    return where or "out", a, b
+
+
+def verify(catalog: dict[str, Experiment], names: list[str], root: Path, budget_s: float, workers: int,
+           scheduler: str | None = None, seed: int | None = None, match: str | None = None,
+           progress: bool = False) -> Verdict:
+    """Check the stored results of ``names`` (module docstring)."""
+    import json
+
+    v = Verdict()
+    current: dict[str, tuple[Experiment, list[Row]]] = {}
+    for n in names:
+        exp = catalog[n]
+        stored = load(n, root)
+        why = stale_reasons(exp, stored, root)
+        if why:
+            v.stale[n] = why
+            continue
+        current[n] = (exp, stored["rows"])
+    seed = commit_seed(root) if seed is None else seed
+    chosen = plan(current, seed, budget_s, workers, match)
+    v.predicted_s = sum(float(r.get("cost_s") or 1.0) for _, r in chosen) / max(1, workers)
+    jobs = [{k: r[k] for k in ("id", "kind", "args")} for _, r in chosen]
+    rerun = execute(jobs, workers=workers, scheduler=scheduler, progress=progress, label="verify")
+    for n, (_exp, rows) in current.items():
+        v.checked[n] = (sum(1 for m, _ in chosen if m == n), len(rows))
+    for (n, old), new in zip(chosen, rerun):
+        fresh = json.loads(json.dumps(new["out"], allow_nan=True))
+        if canonical(fresh) != canonical(old["out"]):
+            v.mismatches.setdefault(n, []).append((old["id"], *_first_difference(old["out"], fresh)))
+    return v
