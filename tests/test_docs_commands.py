@@ -9,7 +9,7 @@ marker does not show on a rendered page.
 Each page's runnable blocks run in one scratch folder holding copies of scenarios/ and docs/ (so a
 command that remakes a shipped picture writes into the copy, not the checkout) and the quickstart's
 ``runs/paper/``, with the Python running the tests first on PATH (what ``. .venv/bin/activate``
-does). The small variant is what runs here and in CI: a command of :data:`SHORT` gets that
+does). The small variant is what runs here and in CI: a command of ``test_readme.SHORT`` gets that
 ``--duration`` (replacing the one written), so each takes seconds; the rest runs as written. Running
 them takes about a minute, so that test is slow (``pytest -m "not slow"`` checks only the convention). ``view``
 and ``screenshot`` may exit 2 on a machine without a display or a graphics adapter, as long as they say
@@ -31,16 +31,11 @@ from pathlib import Path
 
 import pytest
 
-from test_readme import readme_commands, run_like_a_user
+from test_readme import readme_commands, run_like_a_user, small_variant
 
 ROOT = Path(__file__).resolve().parent.parent
 MARKER = "<!-- runnable -->"
 BLOCK = re.compile(re.escape(MARKER) + r"\n```bash\n(.*?)```", re.S)
-#: the small variant: these subcommands get this --duration [s] (a compare one period, 2π s, which `plot`
-#: needs; the estimators' window starts at 3 s)
-SHORT = {"run": "0.5", "compare": "6.3", "estimators": "4"}
-
-
 def runnable_commands(text: str) -> list[str]:
     """The commands of a page's runnable blocks, in order (continuations joined, comments dropped)."""
     out = []
@@ -50,18 +45,6 @@ def runnable_commands(text: str) -> list[str]:
             if line:
                 out.append(line)
     return out
-
-
-def small_variant(cmd: str) -> str:
-    """``cmd`` with the short ``--duration`` of its subcommand, if it has one in :data:`SHORT`."""
-    words = cmd.split()
-    if len(words) < 2 or Path(words[0]).name != "pantilt-mj" or words[1] not in SHORT:
-        return cmd
-    short = SHORT[words[1]]
-    if "--duration" in words:
-        i = words.index("--duration")
-        return " ".join([*words[:i + 1], short, *words[i + 2:]])
-    return f"{cmd} --duration {short}"
 
 
 PAGES = {p.name: p for p in sorted((ROOT / "docs").glob("*.md")) if MARKER in p.read_text(encoding="utf-8")}
@@ -81,6 +64,8 @@ def test_the_small_variant_shortens_only_runs():
     assert small_variant("pantilt-mj compare x.toml --duration 62.8 --force") == \
         "pantilt-mj compare x.toml --duration 6.3 --force"
     assert small_variant("pantilt-mj plot a.json b.png") == "pantilt-mj plot a.json b.png"
+    assert small_variant("pantilt-mj compare s/*.toml --check --out o", check=False) == \
+        "pantilt-mj compare s/*.toml --out o --duration 6.3"
     assert runnable_commands(f"{MARKER}\n```bash\n# a comment\npantilt-mj run a \\\n  --force   # why\n```\n") == \
         ["pantilt-mj run a    --force"]
 

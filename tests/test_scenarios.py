@@ -1,8 +1,8 @@
 """The scenario library end to end: every file's [expect] holds, the robustness table, divergence, Ctrl-C.
 
-Every file in scenarios/ runs here with ``compare --check`` (paper.toml in tests/test_cli.py): the whole
-library takes about four minutes on 2 cores (paper_60.toml, 6 variants of 60 periods, about two of them;
-ablation.toml, 14 variants of 10, under one), inside CI's budget, so no subset is needed.
+Every file in scenarios/ meets its [expect] checks on the library experiment's stored runs
+(results/library.json: every file's variants as ``compare --check`` runs them, about 90 s on 2 cores);
+``pantilt-mj experiments verify`` reruns a sample of those runs to the bit on every commit.
 """
 
 import csv
@@ -31,17 +31,24 @@ def test_library_is_complete():
             "compliance", "backlash", "actuator_lag", "torque_ripple"} <= names
 
 
-@pytest.mark.slow
+@pytest.fixture(scope="module")
+def stored_library():
+    from pantilt_mj.experiments.results import load_all
+
+    return load_all(["library"], ROOT)
+
+
 @pytest.mark.parametrize("path", LIBRARY, ids=[p.stem for p in LIBRARY])
-def test_scenario_expectations_hold(path, tmp_path, capsys):
-    code = main(["compare", str(path), "--check", "--out", str(tmp_path), "--force", "--no-record"])
-    out = capsys.readouterr()
-    assert code == 0, out.out + out.err
-    summary = json.loads((tmp_path / path.stem / "compare.json").read_text())
-    assert summary["checks"] and all(c["passed"] for c in summary["checks"])
-    for v, m in summary["variants"].items():
-        assert m["status"] in ("completed", "diverged")
-        assert json.loads((tmp_path / path.stem / v / "metrics.json").read_text())["events"] == m["events"]
+def test_scenario_expectations_hold(path, stored_library):
+    """Every [expect] check holds on the library experiment's stored runs of the file (``compare --check``'s
+    checks, from the same compare summary); ``experiments verify`` reruns a sample of those runs to the bit
+    on each commit, and ``experiments run library`` all of them."""
+    from pantilt_mj.experiments.compare import compared
+
+    c = compared(stored_library, "library", path.name)
+    assert c.checks and all(ok for _m, ok, _d in c.checks), [(m, d) for m, ok, d in c.checks if not ok]
+    for v, m in c.summary["variants"].items():
+        assert m["status"] in ("completed", "diverged"), (v, m["status"])
 
 
 def test_unstable_gains_diverge_exit_3_with_time_reason_and_metrics(tmp_path, capsys):

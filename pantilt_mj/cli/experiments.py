@@ -24,7 +24,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     r = sub.add_parser("run", help="run experiments and store their results (results/NAME.json)",
                        description="Run the named experiments (or --all) and write results/NAME.json for each.")
     r.add_argument("names", nargs="*", metavar="NAME", help="experiments to run (pantilt-mj experiments list)")
-    r.add_argument("--all", action="store_true", help="every experiment (about 40 min on 2 cores)")
+    r.add_argument("--all", action="store_true", help="every experiment but the measured ones (timings: name them), about 40 min on 2 cores")
     r.add_argument("--stale", action="store_true", help="every experiment whose result is stale or missing")
     r.add_argument("--workers", type=POSITIVE_INT, metavar="W",
                    help="local worker processes (default: one per core; 1: in this process)")
@@ -85,8 +85,8 @@ def _run(args: argparse.Namespace, cat: dict, root) -> int:  # noqa: ANN001
     from ..experiments.execute import execute
     from ..experiments.results import load, save, stale_reasons
 
-    if args.all or args.stale:
-        names = [n for n, e in cat.items() if args.all or stale_reasons(e, load(n, root), root)]
+    if args.all or args.stale:  # measured experiments (timings) only when named
+        names = [n for n, e in cat.items() if not e.measured and (args.all or stale_reasons(e, load(n, root), root))]
     elif args.names:
         names = _names(cat, args.names)
     else:
@@ -132,6 +132,7 @@ def _render(args: argparse.Namespace, cat: dict, root) -> int:  # noqa: ANN001
 def _verify(args: argparse.Namespace, cat: dict, root) -> int:  # noqa: ANN001
     import os
 
+    from ..experiments.results import load
     from ..experiments.verify import verify
 
     names = _names(cat, args.names)
@@ -140,7 +141,11 @@ def _verify(args: argparse.Namespace, cat: dict, root) -> int:  # noqa: ANN001
     v = verify(cat, names, root, args.budget, workers, args.scheduler, args.seed, args.match,
                progress=not args.no_progress)
     for name in names:
-        if name in v.stale:
+        if cat[name].measured:
+            meta = load(name, root)
+            when = f"{meta['created'][:10]} on {meta['commit']}" if meta else "never"
+            print(f"{name}: measured ({when}), not rerun")
+        elif name in v.stale:
             print(f"{name}: STALE ({'; '.join(v.stale[name])}): pantilt-mj experiments run {name}")
         elif name in v.mismatches:
             bad = v.mismatches[name]

@@ -83,7 +83,8 @@ def digest(obj: object) -> str:
 class Experiment:
     """One named experiment (module docstring). ``stratum(job)``: the group verify samples across before a
     second row of any group (default: the job's scenario and variant, else its kind); ``version``: raise it
-    when what a job's evaluator puts in ``out`` changes (the digest then names the result stale)."""
+    when what a job's evaluator puts in ``out`` changes (the digest then names the result stale); ``measured``: its
+    rows are measurements of the machine (wall times), quoted with their date and commit, never rerun by verify."""
 
     name: str
     what: str
@@ -95,6 +96,7 @@ class Experiment:
     produce: Callable[[Callable[[list[Job]], list[Row]]], list[Row]] | None = None
     version: int = 1
     stratum: Callable[[Job], str] | None = None
+    measured: bool = False  # rows are measurements (timings): verify never reruns them, run --all skips them
 
     def definition(self) -> dict:
         """What it runs, as data: the digest of this names a changed definition."""

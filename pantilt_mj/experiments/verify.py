@@ -122,6 +122,8 @@ def verify(catalog: dict[str, Experiment], names: list[str], root: Path, budget_
     current: dict[str, tuple[Experiment, list[Row]]] = {}
     for n in names:
         exp = catalog[n]
+        if exp.measured:
+            continue
         stored = load(n, root)
         why = stale_reasons(exp, stored, root)
         if why:
