@@ -70,3 +70,19 @@ def test_a_scenario_resolves_its_model_relative_to_itself(tmp_path, monkeypatch,
     (d / "my_plant.xml").unlink()
     assert main(["validate", str(d / "s.toml")]) == 2
     assert "plant.model: file not found" in capsys.readouterr().err
+
+
+def test_a_scenario_in_a_folder_of_the_library_is_named_folder_slash_name(tmp_path, monkeypatch, capsys):
+    from pantilt_mj.library import nested_scenarios
+
+    monkeypatch.chdir(tmp_path)
+    assert resolve_scenario("when/sine_6hz") == resolve_scenario("when/sine_6hz.toml") == \
+        nested_scenarios()["when/sine_6hz"] == scenario_dir() / "when" / "sine_6hz.toml"
+    assert {"tuned/contest", "long/soak", "when/nominal"} <= set(nested_scenarios())
+    assert main(["validate", "tuned/contest"]) == 0
+    (tmp_path / "when").mkdir()
+    (tmp_path / "when" / "sine_6hz.toml").write_text("# mine\n")
+    assert resolve_scenario("when/sine_6hz.toml") == Path("when/sine_6hz.toml")  # a file that exists wins
+    assert main(["validate", "papr"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "(shipped: paper," in err and "pantilt-mj -h lists them" in err

@@ -60,9 +60,9 @@ results in *.partial.* files, previous results untouched)."""
 
 
 def _shipped_names() -> str:
-    from ..library import shipped_scenarios
+    from ..library import nested_scenarios, shipped_scenarios
 
-    return ", ".join(shipped_scenarios()) or "none found"
+    return ", ".join([*shipped_scenarios(), *nested_scenarios()]) or "none found"
 
 
 def build_parser() -> argparse.ArgumentParser:

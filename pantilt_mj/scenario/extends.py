@@ -97,7 +97,7 @@ def _keys(node: object, prefix: str = "") -> list[str]:
 
 def _parent(path: Path, ext: object) -> Path:
     """The file ``extends = ext`` in ``path`` names: beside ``path`` first, else a shipped scenario."""
-    from ..library import shipped_scenarios
+    from ..library import nested_scenarios, shipped_scenarios
 
     if not isinstance(ext, str) or not ext:
         raise ScenarioError(f"{path}: extends: must be a shipped scenario's name or a path relative to this "
@@ -106,12 +106,12 @@ def _parent(path: Path, ext: object) -> Path:
     for f in (near, near.with_name(near.name + ".toml")):
         if f.is_file():
             return f.resolve()
-    lib = shipped_scenarios()
+    lib = {**shipped_scenarios(), **nested_scenarios()}
     name = ext.removesuffix(".toml")
-    if "/" not in ext and name in lib:
+    if name in lib:
         return lib[name].resolve()
     raise ScenarioError(f"{path}: extends: no file {near} and no shipped scenario of that name "
-                        f"(shipped: {', '.join(lib)}), got {ext!r}")
+                        f"(pantilt-mj -h lists the shipped ones), got {ext!r}")
 
 
 def _merge(base: dict, top: dict) -> dict:
