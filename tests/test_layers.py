@@ -20,7 +20,7 @@ LAYERS = ["ground", "plant", "sensing", "control", "sim", "scenario", "output", 
           "experiments",
           "cli"]
 ROOT_MODULES = {"__init__": "ground", "trajectory": "ground", "errors": "ground", "library": "ground",
-                "kernel_cache": "ground", "names": "ground",
+                "kernel_cache": "ground", "names": "ground", "reading": "ground",
                 "runner": "runner"}
 
 

@@ -27,7 +27,7 @@ from pathlib import Path
 
 from ..errors import UserError
 
-__all__ = ["Job", "Row", "Experiment", "Results", "evaluator", "evaluate", "EVALUATORS", "digest", "job",
+__all__ = ["Job", "Row", "Experiment", "Results", "evaluator", "EVALUATORS", "digest", "job",
            "ExperimentError"]
 
 Job = dict  # {"id": str, "kind": str, "args": dict}
@@ -49,20 +49,6 @@ def evaluator(kind: str) -> Callable[[Callable[[dict], dict]], Callable[[dict], 
         EVALUATORS[kind] = fn
         return fn
     return register
-
-
-def evaluate(j: Job) -> dict:
-    """The out of one job (its kind's evaluator on its args)."""
-    if j["kind"] not in EVALUATORS:  # in a fresh worker: the built-in kinds and the catalog's register on import
-        from . import jobs  # noqa: F401
-        from .catalog import catalog
-
-        catalog()
-    try:
-        fn = EVALUATORS[j["kind"]]
-    except KeyError:
-        raise ExperimentError(f"job {j['id']}: no evaluator of kind {j['kind']!r}") from None
-    return fn(j["args"])
 
 
 def job(id: str, kind: str, **args: object) -> Job:

@@ -11,9 +11,24 @@ import sys
 import time
 from collections.abc import Callable
 
-from .base import ExperimentError, Job, Row, evaluate
+from . import jobs  # noqa: F401 - registers the built-in job kinds (run, sweep)
+from .base import EVALUATORS, ExperimentError, Job, Row
+from .catalog import catalog
 
-__all__ = ["timed", "execute"]
+
+__all__ = ["evaluate", "timed", "execute"]
+
+
+def evaluate(j: Job) -> dict:
+    """The out of one job: its kind's evaluator on its args (the catalog's modules register theirs on import,
+    in a fresh worker process too)."""
+    if j["kind"] not in EVALUATORS:
+        catalog()
+    try:
+        fn = EVALUATORS[j["kind"]]
+    except KeyError:
+        raise ExperimentError(f"job {j['id']}: no evaluator of kind {j['kind']!r}") from None
+    return fn(j["args"])
 
 
 def timed(j: Job) -> Row:

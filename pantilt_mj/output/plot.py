@@ -13,13 +13,14 @@ from pathlib import Path
 
 from ..errors import UserError
 from ..names import shown
+from ..reading import read_text
 
 __all__ = ["learning_curves"]
 
 
 def _load(path: Path) -> dict:
     try:
-        return json.loads(path.read_text(encoding="utf-8"))
+        return json.loads(read_text(path, "compare.json"))
     except FileNotFoundError:
         raise UserError(f"{path}: compare.json not found") from None
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:

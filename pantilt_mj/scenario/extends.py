@@ -27,7 +27,8 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..errors import ScenarioError
+from ..errors import ScenarioError, UserError
+from ..reading import read_text
 
 __all__ = ["Table", "read_table", "toml_error", "origin_of", "merged_toml"]
 
@@ -49,8 +50,17 @@ class Table:
     files: list[Path] = field(default_factory=list)
 
 
-def toml_error(msg: str, text: str) -> str:
-    """tomllib's message as ``line N, column M: reason (the line's text)``."""
+def _is_toml(path: Path) -> bool:
+    """Whether ``path`` (links followed) is a .toml file: only then may an error quote one of its lines."""
+    try:
+        return Path(path).resolve().suffix == ".toml"
+    except OSError:
+        return False
+
+
+def toml_error(msg: str, text: str, echo: bool = True) -> str:
+    """tomllib's message as ``line N, column M: reason (the line's text)``; without ``echo`` the line's text is
+    left out (a file that is no TOML file, ``/proc/self/environ`` say, is never quoted into a log)."""
     m = re.search(r"\s*\(at line (\d+), column (\d+)\)$", msg) or re.search(r"\s*\(at end of document\)$", msg)
     if m is None:
         return f"TOML syntax error: {msg}"
@@ -63,21 +73,23 @@ def toml_error(msg: str, text: str) -> str:
         return f"TOML syntax error at the end of the file: {reason}"
     line, col = int(m.group(1)), int(m.group(2))
     lines = text.splitlines()
-    shown = lines[line - 1].strip() if 0 < line <= len(lines) else ""
+    shown = lines[line - 1].strip() if echo and 0 < line <= len(lines) else ""
     return f"line {line}, column {col}: TOML syntax error: {reason}" + (f" in {shown!r}" if shown else "")
 
 
 def _read(path: Path) -> tuple[dict, str]:
     try:
-        text = path.read_text(encoding="utf-8")
+        text = read_text(path, "scenario file")
     except FileNotFoundError:
         raise ScenarioError(f"{path}: scenario file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
+    except UnicodeDecodeError as exc:
         raise ScenarioError(f"{path}: cannot read: {exc}") from None
+    except UserError as exc:
+        raise ScenarioError(str(exc)) from None
     try:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: {toml_error(str(exc), text)}") from None
+        raise ScenarioError(f"{path}: {toml_error(str(exc), text, echo=_is_toml(path))}") from None
     if not raw:
         raise ScenarioError(f"{path}: empty scenario (no keys); to run the defaults say so, e.g. "
                             "description = \"the paper's experiment\"")

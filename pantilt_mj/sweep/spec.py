@@ -51,6 +51,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, StrictInt, ValidationError, model_validator
 
 from ..errors import ScenarioError, UserError
+from ..reading import read_text
 from ..plant.model import JOINTS, load_model, read_params
 from ..scenario.extends import read_table
 from ..scenario.schema import Scenario, _format, scenario_from_dict, wrap
@@ -392,11 +393,11 @@ def load_sweep(path: str | Path, yes: bool = False) -> Sweep:
     ``yes`` (``--yes``)."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        text = read_text(path, "sweep file")
         raw = tomllib.loads(text)
     except FileNotFoundError:
         raise UserError(f"{path}: sweep file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
+    except UnicodeDecodeError as exc:
         raise UserError(f"{path}: cannot read: {exc}") from None
     except tomllib.TOMLDecodeError as exc:
         raise UserError(f"{path}: TOML syntax error: {exc}") from None

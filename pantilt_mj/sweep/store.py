@@ -37,6 +37,7 @@ import pyarrow.parquet as pq
 from .. import __version__
 from ..errors import DiskFull, UserError, no_room
 from ..plant.model import JOINTS
+from ..reading import read_text
 from ..output.files import create_exclusive
 from ..output.lock import LOCK_NAME
 from ..output.report import write_json
@@ -94,10 +95,10 @@ def read_manifest(root: Path) -> dict:
     """``DIR/manifest.json``; a one-line UserError when DIR is not a sweep store."""
     path = root / MANIFEST
     try:
-        return json.loads(path.read_text(encoding="utf-8"))
+        return json.loads(read_text(path, "sweep store's manifest"))
     except FileNotFoundError:
         raise UserError(f"{root}: not a sweep store (no {MANIFEST})") from None
-    except (OSError, json.JSONDecodeError) as exc:
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise UserError(f"{path}: unreadable manifest: {exc}") from None
 
 
