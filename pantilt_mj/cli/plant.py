@@ -5,8 +5,6 @@ from __future__ import annotations
 import argparse
 import sys
 
-import numpy as np
-
 from .common import ANALYSIS_SECONDS, NON_NEGATIVE, SCENARIO_HELP, Progress, add_command, load, progress_flag
 
 
@@ -37,38 +35,9 @@ def run(args: argparse.Namespace) -> int:
 
 
 def cmd_plant(args: argparse.Namespace) -> int:
-    from ..plant.dynamics import alpha_bounds, inverse_dynamics
-    from ..plant.model import load_model, read_params, torque_limits
-    from ..trajectory import PaperTrajectory
+    from ..analysis.plant_report import format_plant_report, plant_report
 
-    model = load_model(args.model)
-    p = read_params(model)
-    traj = PaperTrajectory()
-    T = traj.period
-    t = 4 * T + np.linspace(0.0, T, 20000, endpoint=False)
-    s = traj.sample(t)
-    tau = inverse_dynamics(p, s.q, s.qd, s.qdd)
-    lim = torque_limits(model)
-    rows = [
-        ("m1", "kg", p.m1), ("m2", "kg", p.m2), ("l1", "m", p.l1), ("l2", "m", p.l2),
-        ("J pan", "kg·m²", p.J[0]), ("J tilt", "kg·m²", p.J[1]),
-        ("Fs pan", "N·m", p.Fs[0]), ("Fs tilt", "N·m", p.Fs[1]),
-        ("Fv pan", "N·m·s/rad", p.Fv[0]), ("Fv tilt", "N·m·s/rad", p.Fv[1]),
-        ("torque limit pan", "N·m", lim[0]), ("torque limit tilt", "N·m", lim[1]),
-        ("timestep", "s", model.opt.timestep),
-    ]
-    from .. import __version__
-
-    print(f"Plant {args.model}" if args.model else f"Plant pan_tilt.xml (the model shipped with pantilt-mj {__version__})")
-    for name, unit, v in rows:
-        print(f"  {name:<18} {v:>10.4g}  {unit}")
-    rms = np.sqrt(np.mean(tau**2, axis=0))
-    peak = np.max(np.abs(tau), axis=0)
-    print("Torque the eq (42) trajectory needs on this plant (analytic model, one steady period):")
-    print(f"  RMS  pan {rms[0]:.2f} N·m   tilt {rms[1]:.2f} N·m   (paper's runs: 7.49 and 2.00)")
-    print(f"  peak pan {peak[0]:.2f} N·m   tilt {peak[1]:.2f} N·m")
-    a = alpha_bounds(p, traj)
-    print(f"  alpha of eq (18), margin 1.5: pan {a[0]:.2f} N·m   tilt {a[1]:.2f} N·m")
+    print(format_plant_report(plant_report(args.model)))
     return 0
 
 
