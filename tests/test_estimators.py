@@ -70,6 +70,8 @@ def test_format_and_json(report: EstimatorReport) -> None:
     assert back["rows"][0]["estimator"] == "chgo" and back["rows"][0]["vel_rms"] == report.rows[0].vel_rms
     hgo = [r for r in back["rows"] if r["estimator"] == "hgo"]
     assert all(r["acc_rms"] is None for r in hgo)
+    # what a stored result holds prints the same report again (docs/sensing.md's blocks are rendered so)
+    assert format_report(EstimatorReport.from_dict(back)) == text
 
 
 def test_noise_seeded_and_hurts() -> None:

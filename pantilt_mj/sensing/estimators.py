@@ -121,6 +121,16 @@ class EstimatorReport:
             "rows": [{k: _json_float(v) for k, v in asdict(r).items()} for r in self.rows],
         }
 
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "EstimatorReport":
+        """The report :meth:`to_dict` gave (null → NaN): a stored report, printed again by :func:`format_report`."""
+        s = d["settings"]
+        rows = [EstimatorStats(**{k: (math.nan if v is None else v) for k, v in r.items()}) for r in d["rows"]]
+        obs = {k: (tuple(v) if isinstance(v, list) else v) for k, v in s["observer"].items()}
+        return cls(dt=s["dt_s"], duration=s["duration_s"], skip=s["skip_s"], seed=s["seed"],
+                   encoder=EncoderConfig(**s["encoder"]), observer=ObserverConfig(**obs),
+                   filter_tau=s["filter_tau_s"], trajectory=s["trajectory"], rows=rows)
+
 
 def run_estimator(estimator: Estimator, y: np.ndarray) -> np.ndarray:
     """Reset ``estimator`` at ``y[0]`` and feed it every reading.
