@@ -153,8 +153,10 @@ def _stats(est: np.ndarray, truth: np.ndarray, dtruth: np.ndarray) -> tuple[floa
     e = est - truth
     rms = float(np.sqrt(np.mean(e**2)))
     worst = float(np.max(np.abs(e)))
-    den = float(np.dot(dtruth, dtruth))
-    lag = -float(np.dot(e, dtruth)) / den if den > 0 else math.nan
+    # numpy's own sums, not np.dot: BLAS splits a long dot product by its thread count, so its last bits
+    # would depend on the machine's cores (a stored report is compared to the bit)
+    den = float(np.sum(dtruth * dtruth))
+    lag = -float(np.sum(e * dtruth)) / den if den > 0 else math.nan
     resid = float(np.sqrt(np.mean((e + lag * dtruth) ** 2))) if den > 0 else math.nan
     return rms, worst, lag, resid
 
