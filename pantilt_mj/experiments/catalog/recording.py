@@ -133,7 +133,7 @@ RRD_CASES = ((1.0, None), (15.0, None), (15.0, 20.0))
 
 
 def _rrd_jobs() -> list[Job]:
-    return [job(f"{d:g}s/{rate or 'default'}", "recording.rrd_size", scenario="paper.toml", variant="afb",
+    return [job(f"{d:g}s/" + (f"{rate:g}Hz" if rate else "default"), "recording.rrd_size", scenario="paper.toml", variant="afb",
                 duration=d, rate_hz=rate) for d, rate in RRD_CASES]
 
 
