@@ -121,6 +121,16 @@ class EstimatorReport:
             "rows": [{k: _json_float(v) for k, v in asdict(r).items()} for r in self.rows],
         }
 
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "EstimatorReport":
+        """The report :meth:`to_dict` gave (null → NaN): a stored report, printed again by :func:`format_report`."""
+        s = d["settings"]
+        rows = [EstimatorStats(**{k: (math.nan if v is None else v) for k, v in r.items()}) for r in d["rows"]]
+        obs = {k: (tuple(v) if isinstance(v, list) else v) for k, v in s["observer"].items()}
+        return cls(dt=s["dt_s"], duration=s["duration_s"], skip=s["skip_s"], seed=s["seed"],
+                   encoder=EncoderConfig(**s["encoder"]), observer=ObserverConfig(**obs),
+                   filter_tau=s["filter_tau_s"], trajectory=s["trajectory"], rows=rows)
+
 
 def run_estimator(estimator: Estimator, y: np.ndarray) -> np.ndarray:
     """Reset ``estimator`` at ``y[0]`` and feed it every reading.
@@ -143,8 +153,10 @@ def _stats(est: np.ndarray, truth: np.ndarray, dtruth: np.ndarray) -> tuple[floa
     e = est - truth
     rms = float(np.sqrt(np.mean(e**2)))
     worst = float(np.max(np.abs(e)))
-    den = float(np.dot(dtruth, dtruth))
-    lag = -float(np.dot(e, dtruth)) / den if den > 0 else math.nan
+    # numpy's own sums, not np.dot: BLAS splits a long dot product by its thread count, so its last bits
+    # would depend on the machine's cores (a stored report is compared to the bit)
+    den = float(np.sum(dtruth * dtruth))
+    lag = -float(np.sum(e * dtruth)) / den if den > 0 else math.nan
     resid = float(np.sqrt(np.mean((e + lag * dtruth) ** 2))) if den > 0 else math.nan
     return rms, worst, lag, resid
 
