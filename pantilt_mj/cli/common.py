@@ -278,9 +278,10 @@ def print_status(name: str, variant: str, metrics: dict) -> None:
 
 
 def run_meta(args: argparse.Namespace, sc, variant: str) -> dict[str, object]:  # noqa: ANN001
-    """What a recording and a record file say of their run: scenario (name, file, text), variant(s), seed."""
-    return {"scenario": sc.name, "scenario_file": str(sc.path), "scenario_text": sc.text, "variant": variant,
-            "seed": sc.simulation.seed if args.seed is None else args.seed}
+    """What a recording and a record file say of their run (:func:`pantilt_mj.output.report.run_meta`)."""
+    from ..output.report import run_meta as meta
+
+    return meta(sc, variant, args.seed)
 
 
 def record_signals(sc, variant: str, loops: dict) -> tuple:  # noqa: ANN001

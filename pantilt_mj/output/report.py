@@ -16,7 +16,7 @@ from .files import atomic_write_json
 
 __all__ = ["write_json", "format_tables", "format_attribution", "robustness_entry", "format_robustness",
            "robustness_files", "format_learning_curves", "format_estimates", "format_disturbance", "display_width",
-           "format_scenario", "WIDTH"]
+           "format_scenario", "run_meta", "WIDTH"]
 
 #: the terminal width every default table fits (``--wide``: the full layouts, wider)
 WIDTH = 100
@@ -372,6 +372,13 @@ def robustness_files(entries: list[dict]) -> dict[str, str]:
     cols.update({f"dist_{ax}_{c}": f"{h}, run less its undisturbed twin" for ax, c, h in _ROB_DIST})
     return {"robustness.csv": buf.getvalue(),
             "robustness.json": json.dumps({"columns": cols, "scenarios": entries}, indent=2, allow_nan=False) + "\n"}
+
+
+def run_meta(sc: object, variant: str, seed: int | None = None) -> dict[str, object]:
+    """What a recording and a record file say of their run: scenario (name, file, text), variant(s), seed (None:
+    the scenario's)."""
+    return {"scenario": sc.name, "scenario_file": str(sc.path), "scenario_text": sc.text,  # type: ignore[attr-defined]
+            "variant": variant, "seed": sc.simulation.seed if seed is None else seed}  # type: ignore[attr-defined]
 
 
 def format_scenario(sc: object, summary: dict, metrics: dict[str, dict], wide: bool = False) -> str:

@@ -25,15 +25,9 @@ import tempfile
 from pathlib import Path
 
 from ...plant.model import JOINTS
+from ...output.report import run_meta
 from ..base import Experiment, Job, Results, evaluator, job
 from ..jobs import job_inputs, scenario_table
-
-
-def _run_meta(sc, variant: str) -> dict[str, object]:  # noqa: ANN001 - a Scenario
-    """What ``run`` writes of its run into a recording and a record file: scenario (name, file, text),
-    variant, seed (the scenario's)."""
-    return {"scenario": sc.name, "scenario_file": str(sc.path), "scenario_text": sc.text, "variant": variant,
-            "seed": sc.simulation.seed}
 
 
 def _signals(sc, variant: str) -> tuple:  # noqa: ANN001 - a Scenario
@@ -53,7 +47,7 @@ def _record_file(a: dict) -> dict:
 
     _t, sc = scenario_table(a["scenario"])
     variant = a["variant"]
-    meta = {**_run_meta(sc, variant), "dt": repr(1.0 / sc.simulation.control_rate)}
+    meta = {**run_meta(sc, variant), "dt": repr(1.0 / sc.simulation.control_rate)}
     with tempfile.TemporaryDirectory(prefix="pantilt-record-file-") as tmp:
         path = Path(tmp) / RECORD_FILE
         path.touch()  # RecordFile writes a staged file that exists
@@ -111,7 +105,7 @@ def _rrd_size(a: dict) -> dict:
     true = read_params(model)
     with tempfile.TemporaryDirectory(prefix="pantilt-rrd-size-") as tmp:
         path = Path(tmp) / "run.rrd"
-        rec = Recorder(path, model, roots=["run"], meta=_run_meta(sc, variant),
+        rec = Recorder(path, model, roots=["run"], meta=run_meta(sc, variant),
                        true_params={"J": np.asarray(true.J), "Fs": np.asarray(true.Fs)}, duration=duration,
                        chunk_seconds=DEFAULT_CHUNK_SECONDS, rate_hz=sc.recording.rate_hz, force=True)
         try:
