@@ -459,3 +459,17 @@ def test_a_successful_two_worker_sweep_prints_no_traceback(tmp_path: Path) -> No
     assert proc.returncode == 0, proc.stderr
     assert "Traceback" not in proc.stderr and "ERROR" not in proc.stderr and "Error" not in proc.stderr, proc.stderr
     assert read_rows(out).num_rows == 8 and "verdicts:" in proc.stdout
+
+
+def test_an_axis_named_as_a_store_column_is_refused_before_any_run(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    """An axis on plant.m2 without a name would be a second plant.m2 column beside the drawn plant's: the store
+    could not hold the row (it ran every point, then exited 4 and left an unreadable store)."""
+    base = ROOT / "scenarios" / "paper.toml"
+    f = tmp_path / "m2.toml"
+    f.write_text(f'base = "{base}"\nvariants = ["afb", "no_afb"]\n[[axes]]\nkey = "plant.m2"\nvalues = [1.0, 1.2]\n')
+    assert main(["sweep", str(f), "--out", str(tmp_path / "out"), "--workers", "1", "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "axes.0: its column 'plant.m2' is also one of the store's own" in err
+    assert not (tmp_path / "out").exists()
+    f.write_text(f.read_text().replace('key = "plant.m2"', 'key = "plant.m2"\nname = "m2"'))
+    assert list(load_sweep(f).columns) == ["m2"]

@@ -363,6 +363,19 @@ def _check_setters(path: Path, spec: SweepFile) -> None:
         set_by.update({k: f"axes.{i}" for k in ax.keys})
 
 
+def _check_columns(path: Path, spec: SweepFile) -> None:
+    """No axis column named as one of the store's own columns (the drawn plant's ``plant.m2``, ``seed``, a
+    metric…): a row would name that field twice, which the store cannot hold."""
+    from .store import row_schema
+
+    own = set(row_schema({}).names)
+    for i, ax in enumerate(spec.axes):
+        if ax.column in own:
+            raise _fail(path, f"axes.{i}", f"its column {ax.column!r} is also one of the store's own columns "
+                                           "(the drawn plant's, or a row field): give the axis a name, e.g. "
+                                           f"name = {ax.column.rsplit('.', 1)[-1] + '_axis'!r}")
+
+
 def _check_perturbation_axis(path: Path, i: int, ax: "Axis", spec: SweepFile) -> None:
     """An axis on ``plant_perturbation`` (the sweep's own fraction, not a scenario key): alone on its axis,
     every value a fraction in [0, 1), and the file's ``plant_perturbation`` left unset."""
@@ -428,6 +441,7 @@ def load_sweep(path: str | Path, yes: bool = False) -> Sweep:
         for k in ax.keys:
             _check_key(path, f"axes.{i}.key", k, schema_view, base_raw)
     _check_setters(path, spec)
+    _check_columns(path, spec)
     n_seeds = 1 if spec.seeds is None else spec.seeds if isinstance(spec.seeds, int) else len(spec.seeds)
     runs = grid_size(spec, len(variants), n_seeds)
     if runs > MAX_RUNS_EVER:
