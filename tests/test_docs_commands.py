@@ -20,7 +20,8 @@ docs/contest.md's ``dask scheduler``/``dask worker`` tunes: they need machines o
 the leaderboard on a LocalCluster and the tunes (minutes of wall time on many workers, no duration
 that keeps them meaningful), synopses with placeholders (``SCENARIO``, ``DIR``, ``[--flags]``), the
 benchmarks (timings, run by hand: docs/performance.md) and transcripts (a command with its output in
-one plain fence: the figures docs/ quotes are regenerated and checked by docs/build.py).
+one plain fence: the figures docs/ quotes are stored experiments, checked by `pantilt-mj experiments render
+--check` and `verify`, docs/experiments.md).
 """
 
 from __future__ import annotations
