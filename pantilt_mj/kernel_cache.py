@@ -16,7 +16,7 @@ import hashlib
 import os
 from pathlib import Path
 
-__all__ = ["kernel_modules", "ensure_fresh"]
+__all__ = ["kernel_modules", "ensure_fresh", "is_cold"]
 
 STAMP = "kernels.sha256"
 _MARK = "cache=True"
@@ -74,3 +74,15 @@ def ensure_fresh(pkg: Path | None = None) -> bool:
     except OSError:
         return False
     return True
+
+
+def is_cold(module: str | Path, name: str) -> bool:
+    """Whether numba has no cached kernel ``name`` of ``module`` (a source file's path) yet: its first use
+    compiles it (seconds to tens of seconds), which a command says before the silence."""
+    module = Path(module).resolve()
+    pkg = Path(__file__).resolve().parent
+    try:
+        rel = module.relative_to(pkg)
+    except ValueError:
+        return False
+    return not any(any(d.glob(f"{rel.stem}.{name}-*.nbi")) for d in _cache_dirs(pkg, rel))

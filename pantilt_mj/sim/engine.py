@@ -54,6 +54,7 @@ from __future__ import annotations
 
 import ctypes
 import math
+import sys
 import threading
 
 import mujoco
@@ -64,6 +65,7 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 from ..control.kernel import ptr as _ptr
+from ..kernel_cache import is_cold
 from .tick import REASONS, STATUS_FAULT, STATUS_OK, _tick, loop_callback_installed, register_run_callback
 
 __all__ = ["CompiledEngine", "MAGIC", "HEADER", "mjdata_offsets", "control", "kernel_offsets"]
@@ -182,6 +184,11 @@ ARRAY_KINDS = ("i1", "i1", "i1",            # qadr, dadr, uadr
                "f2", "f2", "f2", "f2", "f2",  # work, est, law out, signals, record (row k - K0 goes to _tick)
                "i1", "f2",                  # encoder qpos addresses, cogging
                "f1", "f2", "f2")            # acceleration sensor params, state, noise (after the kind and flag)
+
+
+if is_cold(__file__, "control") and sys.stderr.isatty():  # the first run after an install: say why it is silent
+    print("pantilt-mj: compiling the control kernels (the first run after an install or an update only, "
+          "about 30 s)", file=sys.stderr, flush=True)
 
 
 @numba.cfunc(types.void(types.voidptr, types.voidptr), cache=True)
