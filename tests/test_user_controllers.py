@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -320,3 +322,25 @@ def test_the_compiled_example_runs_from_a_copy_and_a_second_process_loads_its_ca
         v = json.loads((tmp_path / out / "compiled_controller" / "compare.json").read_text())["variants"]
         assert v["compiled"]["axes"] == v["pd"]["axes"]
     assert list((tmp_path / "__pycache__").glob("pantilt_mj_entry_*.py"))
+
+
+@pytest.mark.slow
+def test_one_module_file_reached_two_ways_is_one_module_both_orders(tmp_path: Path) -> None:
+    """compare loads compiled_controller.py from beside its scenario; another scenario elsewhere names it with
+    the module on PYTHONPATH. Either order runs the controller: the file is one module (one name, one numba cache
+    entry) whichever way it is reached (it said "compiled_step does not compile … No module named
+    'pantilt_mj_user_…'" after the first)."""
+    mine, other = tmp_path / "mine", tmp_path / "other"
+    for order in ((mine, other), (other, mine)):
+        for d in (mine, other):
+            shutil.rmtree(d, ignore_errors=True)
+            d.mkdir()
+        for f in ("compiled_controller.py", "compiled_controller.toml"):
+            (mine / f).write_bytes((ROOT / "examples" / f).read_bytes())
+        (other / "elsewhere.toml").write_bytes((ROOT / "examples" / "compiled_controller.toml").read_bytes())
+        for where in order:
+            scenario = "compiled_controller.toml" if where == mine else "elsewhere.toml"
+            env = {**os.environ, "PYTHONPATH": str(mine)} if where == other else dict(os.environ)
+            p = subprocess.run([*CLI, "compare", scenario, "--duration", "0.2", "--no-record", "--out", "o",
+                                "--no-progress"], cwd=where, env=env, capture_output=True, text=True)
+            assert p.returncode == 0, (order, where, p.stderr)

@@ -258,6 +258,38 @@ def _in(folder: Path, f: str | None) -> bool:
     return f is not None and Path(f).resolve().is_relative_to(folder)
 
 
+def _installed_roots() -> list[Path]:
+    """Where installed packages and the standard library live (site-packages, the prefix's lib)."""
+    import site
+    import sysconfig
+
+    roots = {sysconfig.get_paths()[k] for k in ("stdlib", "platstdlib", "purelib", "platlib")}
+    roots.update(site.getsitepackages() if hasattr(site, "getsitepackages") else [])
+    roots.add(site.getusersitepackages())
+    return [Path(r).resolve() for r in roots if r]
+
+
+def _users_folder(mod_name: str) -> Path | None:
+    """The folder on ``sys.path`` that holds ``mod_name``'s top module when that is a user's file (not an
+    installed package, not the standard library), found without importing it: a user file is then one module
+    whichever way it is reached (beside a scenario, on ``PYTHONPATH``, by ``module:Name``), one name and one
+    numba cache entry per file and content."""
+    top = mod_name.split(".")[0]
+    if top in sys.modules and not top.startswith(_PREFIX):
+        return None  # already imported under its plain name (by the user's own code): that module it is
+    try:
+        spec = importlib.util.find_spec(top)
+    except (ImportError, ValueError):
+        return None
+    origin = getattr(spec, "origin", None) if spec is not None else None
+    if not origin or not origin.endswith(".py"):
+        return None
+    path = Path(origin).resolve()
+    if any(path.is_relative_to(r) for r in _installed_roots()):
+        return None
+    return path.parent.parent if path.name == "__init__.py" else path.parent
+
+
 def load_module(mod_name: str, folder: Path | None) -> tuple[ModuleType, dict[str, str]]:
     """The module ``mod_name``, from ``folder`` when its file is there (under a name unique to its path and
     content), else installed; and {resolved path: sha256} of every source in ``folder`` it loaded.
@@ -265,6 +297,9 @@ def load_module(mod_name: str, folder: Path | None) -> tuple[ModuleType, dict[st
     ImportError when the module is found nowhere; any exception of the module's own code propagates.
     """
     found = _module_file(mod_name, folder) if folder is not None else None
+    if found is None:
+        folder = _users_folder(mod_name)  # on sys.path (PYTHONPATH, the working folder), not an installed package
+        found = _module_file(mod_name, folder) if folder is not None else None
     if found is None:
         module = importlib.import_module(mod_name)
         return module, {}
