@@ -44,8 +44,8 @@ from .gate import run_gated
 from .spec import perturbed_plant
 from .store import changed_module, git_commit, package_sha256
 
-__all__ = ["TuneSet", "tune", "run_trial", "evaluate", "STUDY_FILE", "STUDY_NAME", "SAMPLERS", "FAILED_DEG",
-           "CHATTER_FRACTION", "TORQUE_MARGIN", "CONSTRAINTS"]
+__all__ = ["TuneSet", "tune", "run_trial", "evaluate", "search_space", "trial_values", "score", "STUDY_FILE",
+           "STUDY_NAME", "SAMPLERS", "FAILED_DEG", "CHATTER_FRACTION", "TORQUE_MARGIN", "CONSTRAINTS"]
 
 STUDY_FILE = "study.db"
 STUDY_NAME = "tune"
@@ -114,6 +114,26 @@ def _values(space: tuple[Tunable, ...], params: dict[str, float]) -> dict[str, o
         v = [float(params[n]) for n in t.names()]
         out[t.key] = v[0] if len(v) == 1 else v
     return out
+
+
+def search_space(tset: TuneSet) -> tuple[Tunable, ...]:
+    """The keys the tuned variant's kind declares tunable (a user's controller: its class's), with their ranges."""
+    sc0 = tset.scenarios[0]
+    return tunables(sc0.controller_for(tset.variant).kind, sc0.path.parent.resolve() if sc0.path else None)
+
+
+def trial_values(tset: TuneSet, params: dict[str, float]) -> dict[str, object]:
+    """A trial's parameters (Optuna's names, e.g. ``Kp.pan``) as the tuned variant's ``[controller]`` values."""
+    return _values(search_space(tset), params)
+
+
+def score(tset: TuneSet, params: dict[str, float], torque_budget: list[float],
+          chatter_budget: list[float]) -> dict[str, object]:
+    """The score :func:`tune` gives a trial with ``params``, its runs in this process (:func:`evaluate`'s dict;
+    budgets per axis, N·m)."""
+    task = {"variant": tset.variant, "values": trial_values(tset, params), "runs": tset.runs(),
+            "duration": tset.duration}
+    return evaluate(run_trial(task)["rows"], torque_budget, chatter_budget)
 
 
 def run_trial(task: dict) -> dict:
@@ -239,7 +259,7 @@ def tune(tset: TuneSet, out: Path, trials: int, workers: int | None = None, sche
     from optuna.trial import TrialState
 
     sc0 = tset.scenarios[0]
-    space = tunables(sc0.controller_for(tset.variant).kind, sc0.path.parent.resolve() if sc0.path else None)
+    space = search_space(tset)
     if not space:
         raise UserError(f"--variant: controller kind {sc0.controller_for(tset.variant).kind!r} of "
                         f"{tset.variant!r} declares no tunable keys")
