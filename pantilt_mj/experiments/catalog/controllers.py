@@ -11,6 +11,7 @@ import math
 from ...plant.model import JOINTS
 from ..base import Experiment, Job, Results, evaluator, job
 from ..jobs import job_inputs, run_job, scenario_table
+from .library import _fenced
 
 PAPER = "paper.toml"
 EPS2 = (0.005, 0.010, 0.015, 0.030)  # s: the second observer's ε2
@@ -41,7 +42,7 @@ def _render_eps2(res: Results) -> dict[str, str]:
     lines = [f"eps2 {e:<5g} " + _axes_line(out[_eps2_id(e)]) for e in EPS2]
     lines += ["Upsilon_J = 0 (afb, J^ frozen at 0): " + _axes_line(out["upsilon_j=0/afb"], False),
               "no_afb for reference:                " + _axes_line(out["no_afb"], False)]
-    return {"afb-eps2": "```\n" + "\n".join(lines) + "\n```"}
+    return {"afb-eps2": _fenced("\n".join(lines))}
 
 
 CONTEST = "contest.toml"

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from ...plant.model import JOINTS
 from ..base import Experiment, Job, Results
 from ..jobs import job_inputs, run_job, scenario_table
+from .library import _fenced
 
 DRIVE_VARIANTS = ("afb", "no_afb", "afb_desired")
 RIPPLE = "torque_ripple.toml"
@@ -49,7 +50,7 @@ def _render_drives(res: Results) -> dict[str, str]:
             lines.append(f"{what if i == 0 else '':20s} {v:11s} {r['pan_rms_e_deg']:.3f} / {r['tilt_rms_e_deg']:.3f} "
                          f"{ratio:>11s} {r['pan_rms_tau']:9.2f} {r['pan_last_period_rms_e_deg']:6.3f} {J:>5s} "
                          f"{r['pan_Fs_hat']:6.2f}")
-    return {"drives": _fenced(lines)}
+    return {"drives": _fenced("\n".join(lines))}
 
 
 #: variants added to the scenario's own: the feedforward-only reading and the baselines that read q̂̈
@@ -153,16 +154,12 @@ class DriveSweep:
         lines += ["", "the first row at which each variant saturates or diverges (rows from "
                   + ("short lag to long):" if self.lags else "stiff to soft):")]
         lines += [f"  {v:<18} {first_bad.get(v, 'neither, on every row')}" for v in self.variants()]
-        return {self.name: _fenced(lines)}
+        return {self.name: _fenced("\n".join(lines))}
 
 
 def _num(x: float | None) -> float:
     """A stored metric; None (a non-finite value, as a sweep row stores it) as NaN."""
     return math.nan if x is None else x
-
-
-def _fenced(lines: list[str]) -> str:
-    return "```\n" + "\n".join(lines) + "\n```"
 
 
 SWEEPS = (DriveSweep("drive-sweep", "motor"), DriveSweep("drive-sweep-link", "link"), DriveSweep("drive-lags", None))
