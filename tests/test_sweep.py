@@ -473,3 +473,12 @@ def test_an_axis_named_as_a_store_column_is_refused_before_any_run(tmp_path: Pat
     assert not (tmp_path / "out").exists()
     f.write_text(f.read_text().replace('key = "plant.m2"', 'key = "plant.m2"\nname = "m2"'))
     assert list(load_sweep(f).columns) == ["m2"]
+
+
+def test_the_specs_own_columns_are_the_stores_schema() -> None:
+    from pantilt_mj.plant.model import JOINTS
+    from pantilt_mj.sweep.spec import METRICS, ROW_FIELDS, perturbation_columns
+    from pantilt_mj.sweep.store import row_schema
+
+    own = {*ROW_FIELDS, *perturbation_columns(), *(f"{ax}_{m}" for ax in JOINTS for m in METRICS)}
+    assert set(row_schema({}).names) == own

@@ -71,6 +71,14 @@ MAX_RUNS = 100_000  # runs (points × seeds × variants) a sweep may have withou
 MAX_RUNS_EVER = 10_000_000  # ... and with it (the expanded point list is held in memory, ~1 KB a run)
 
 
+# Per-axis scalar columns ``<axis>_<name>`` of a store's rows, taken from a run's metrics (sweep.store's schema).
+METRICS = ("worst_e_deg", "rms_e_deg", "rms_tau", "chatter_tau", "last_period_rms_e_deg",
+           "J_hat", "Fs_hat", "J_true", "Fs_true", "saturation_fraction",
+           "disturbance_rms_e_deg", "disturbance_worst_e_deg", "disturbance_rms_tau")
+#: a row's own columns besides the axes' and the drawn plant's (sweep.store's schema holds their types)
+ROW_FIELDS = ("point", "seed", "variant", "status", "reason", "t_end", "wall_s", "point_wall_s")
+
+
 def perturbation_columns() -> list[str]:
     """Column names of the drawn plant values: ``plant.J.pan`` … ``plant.l2``."""
     return [f"plant.{p}.{j}" for p in _PER_JOINT for j in JOINTS] + [f"plant.{p}" for p in PERTURBED[3:]]
@@ -366,9 +374,7 @@ def _check_setters(path: Path, spec: SweepFile) -> None:
 def _check_columns(path: Path, spec: SweepFile) -> None:
     """No axis column named as one of the store's own columns (the drawn plant's ``plant.m2``, ``seed``, a
     metric…): a row would name that field twice, which the store cannot hold."""
-    from .store import row_schema
-
-    own = set(row_schema({}).names)
+    own = {*ROW_FIELDS, *perturbation_columns(), *(f"{ax}_{m}" for ax in JOINTS for m in METRICS)}
     for i, ax in enumerate(spec.axes):
         if ax.column in own:
             raise _fail(path, f"axes.{i}", f"its column {ax.column!r} is also one of the store's own columns "

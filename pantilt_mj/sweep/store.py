@@ -41,15 +41,11 @@ from ..reading import read_text
 from ..output.files import create_exclusive
 from ..output.lock import LOCK_NAME
 from ..output.report import write_json
-from .spec import Sweep, perturbation_columns
+from .spec import METRICS, Sweep, perturbation_columns
 
 __all__ = ["METRICS", "row_schema", "Store", "open_store", "read_rows", "scan_rows", "Scan", "read_manifest",
            "git_commit", "package_sha256", "changed_module"]
 
-# Per-axis scalar columns ``<axis>_<name>`` taken from a run's metrics.
-METRICS = ("worst_e_deg", "rms_e_deg", "rms_tau", "chatter_tau", "last_period_rms_e_deg",
-           "J_hat", "Fs_hat", "J_true", "Fs_true", "saturation_fraction",
-           "disturbance_rms_e_deg", "disturbance_worst_e_deg", "disturbance_rms_tau")
 _TYPES = {"float64": pa.float64(), "int64": pa.int64(), "bool": pa.bool_(), "string": pa.string()}
 ROWS, MANIFEST, POINTS = "rows", "manifest.json", "points.json"
 # Rows reach disk every FLUSH_ROWS rows or FLUSH_SECONDS s (env PANTILT_MJ_SWEEP_FLUSH_S overrides the latter;
