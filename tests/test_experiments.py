@@ -68,6 +68,16 @@ def test_a_marker_without_an_experiment_is_an_error(tmp_path):
         check_markers(catalog(), root)
 
 
+def test_a_declared_marker_missing_from_the_docs_is_an_error(tmp_path):
+    from pantilt_mj.experiments import ExperimentError
+
+    root = _copy_docs(tmp_path)
+    f = root / "docs" / "afb.md"
+    f.write_text("".join(p for p in MARK.split(f.read_text(encoding="utf-8"))[::3]), encoding="utf-8")
+    with pytest.raises(ExperimentError, match="declares marker '(afb-eps2|answer.variants)', which no doc holds"):
+        check_markers(catalog(), root)
+
+
 # a toy experiment: its job kind doubles a number; its rows live in a scratch results/ folder
 
 @evaluator("test.double")
