@@ -3,8 +3,9 @@
 The sample: each experiment's rows are grouped into strata (:meth:`Experiment.stratum_of`: a scenario ×
 variant, else a job kind) and each stratum's rows put in one fixed order (shuffled by the experiment's
 name). Verification takes rounds: in round ``r`` every stratum of every experiment offers its row number
-``seed + r`` (modulo its size), experiments in turn and each one's strata starting at ``seed`` too, so every
-scenario × variant of an experiment comes before any second row of one. Rows are taken while their stored
+``seed + r`` (modulo its size), the experiments' strata interleaved (each experiment's first stratum, then each
+one's second…, each one's starting at ``seed``), so every scenario × variant of an experiment comes before any
+second row of one, and a tight budget is shared among the experiments rather than spent on the first. Rows are taken while their stored
 cost fits the time budget. ``seed`` defaults to the commit's number (``git rev-list --count HEAD``): each
 commit checks the next rows of every stratum, and successive commits together cover them all.
 
@@ -68,11 +69,13 @@ def plan(stored: dict[str, tuple[Experiment, list[Row]]], seed: int, budget_s: f
     room = max(0.0, budget_s - STARTUP_S) * max(1, workers)
     spent = 0.0
     depth = max((len(g) for s in strata.values() for g in s), default=0)
-    for r in range(depth):
-        for name, s in strata.items():
-            for g in s:
-                if r >= len(g):
+    width = max((len(s) for s in strata.values()), default=0)
+    for r in range(depth):  # round r: each stratum's r-th row, the experiments' strata interleaved
+        for i in range(width):
+            for name, s in strata.items():
+                if i >= len(s) or r >= len(s[i]):
                     continue
+                g = s[i]
                 row = g[(seed + r) % len(g)]
                 if (name, row["id"]) in seen:
                     continue
