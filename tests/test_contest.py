@@ -65,14 +65,13 @@ WHEN = sorted((ROOT / "scenarios" / "when").glob("*.toml"))
 
 def test_every_condition_runs_the_tuned_contestants_against_the_tuned_no_afb() -> None:
     """scenarios/when/*.toml: each extends the tuned contest, compares with no_afb_tuned at the tunes' horizon and
-    pins its verdict with [expect] checks (docs/when-afb-helps.md's conditions); docs/build.py's list is the
-    folder's."""
-    import runpy
-
+    pins its verdict with [expect] checks (docs/when-afb-helps.md's conditions); the when experiment's list is
+    the folder's."""
+    from pantilt_mj.experiments.catalog import when
     from pantilt_mj.scenario.schema import load_scenario
 
     assert len(WHEN) >= 10
-    assert sorted(n for n, _ in runpy.run_path(str(ROOT / "docs" / "build.py"))["WHEN"]) == [f.stem for f in WHEN]
+    assert sorted(n for n, _ in when.WHEN) == [f.stem for f in WHEN]
     for f in WHEN:
         sc = load_scenario(f)
         assert sc.compare.baseline == "no_afb_tuned" and "afb_classic_tuned_ka0" in sc.variants, f.name
@@ -90,9 +89,9 @@ def test_each_conditions_verdict_holds(path: Path, tmp_path: Path, capsys: pytes
 
 
 def _tuned_on() -> list[Path]:
-    import runpy
+    from pantilt_mj.experiments.catalog import when
 
-    names = [n for n, _ in runpy.run_path(str(ROOT / "docs" / "build.py"))["TUNED_ON"]]
+    names = [n for n, _ in when.TUNED_ON]
     return [ROOT / "scenarios" / "tuned" / f"{n}.toml" for n in names]
 
 
