@@ -43,6 +43,8 @@ TUNED_ON: tuple[tuple[str, str], ...] = (
 PERTURBATION = 0.1
 #: the variant every ratio is over: the tuned hybrid law without AFB
 BASELINE = "no_afb_tuned"
+#: the shipped sweep of the 6 Hz tunes with q̂̈ from a sensor (sweeps/)
+SENSOR_BANDWIDTH = "sensor_bandwidth.toml"
 
 Rows = dict[tuple[str, int], dict]  # (variant, seed) -> a stored out (status, metric columns)
 
@@ -100,7 +102,7 @@ class _Condition:
     def __init__(self, res: Results, experiment: str, folder: str, name: str) -> None:
         _t, sc = scenario_table(_ref(folder, name))
         out = res.by_id(experiment)
-        self.variants = _tuned(folder, name)
+        self.variants = [v for v in sc.variants if "_tuned" in v]
         self.rows: Rows = {(v, s): out[f"{name}/{v}/s{s}"] for v in self.variants for s in WHEN_SEEDS}
         self.disturbed = any(r.get("pan_disturbance_rms_e_deg") is not None for r in self.rows.values())
         self.reads = reads_acceleration(sc)
@@ -180,8 +182,6 @@ def _render_tuned_on(res: Results) -> dict[str, str]:
              for x in _lines(res, "tuned-on", "tuned", (cond,), total=total)]
     return {"tuned-on": _summary(lines), "tuned-on.tables": _tables(res, "tuned-on", "tuned", TUNED_ON)}
 
-
-SENSOR_BANDWIDTH = "sensor_bandwidth.toml"
 
 
 def _render_sensor_bandwidth(res: Results) -> dict[str, str]:
