@@ -27,7 +27,7 @@ from pathlib import Path
 from ..library import scenario_dir, sweep_dir
 from .base import Job, evaluator, job
 
-__all__ = ["run_job", "sweep_jobs", "scenario_file", "sweep_file", "scenario_table", "UNSTORED"]
+__all__ = ["run_job", "sweep_jobs", "task_row", "scenario_file", "sweep_file", "scenario_table", "UNSTORED"]
 
 #: metrics that are not results of the run (how long it took, which build ran it): never stored or compared
 UNSTORED = ("timing", "version", "signals")
@@ -111,22 +111,27 @@ def sweep_jobs(ref: str, prefix: str = "") -> list[Job]:
             for p in sw.points for v in sw.variants]
 
 
-@evaluator("sweep")
-def _sweep_task(a: dict) -> dict:
-    """The row ``pantilt-mj sweep`` stores for (point, variant, seed), less its wall times."""
+def task_row(sw, point: int, variant: str, seed: int) -> dict:  # noqa: ANN001 - sweep.spec.Sweep
+    """The row the sweep engine stores for ``sw``'s (point, variant, seed), less its wall times."""
     from ..sweep.engine import run_task
 
-    sw = _sweep(a["sweep"], sweep_file(a["sweep"]).read_text(encoding="utf-8"))
-    p = next((p for p in sw.points if p.point == a["point"] and p.seed == a["seed"]), None)
+    p = next((p for p in sw.points if p.point == point and p.seed == seed), None)
     if p is None:
-        raise KeyError(f"{a['sweep']}: no point {a['point']} at seed {a['seed']}")
-    task = {"point": p.point, "seed": p.seed, "variant": a["variant"], "values": p.values, "plant": p.plant,
+        raise KeyError(f"{sw.path.name}: no point {point} at seed {seed}")
+    task = {"point": p.point, "seed": p.seed, "variant": variant, "values": p.values, "plant": p.plant,
             "scenario": sw.scenario_table(p), "base_path": str(sw.base_path), "base_text": sw.base_text,
             "record": None}
     row = run_task(task)
     for k in ("wall_s", "point_wall_s"):
         row.pop(k, None)
     return row
+
+
+@evaluator("sweep")
+def _sweep_task(a: dict) -> dict:
+    """The row ``pantilt-mj sweep`` stores for (point, variant, seed), less its wall times."""
+    sw = _sweep(a["sweep"], sweep_file(a["sweep"]).read_text(encoding="utf-8"))
+    return task_row(sw, a["point"], a["variant"], a["seed"])
 
 
 def job_inputs(jobs: list[Job]) -> list[Path]:
