@@ -15,6 +15,9 @@ the method and n in every cell), the win rate (ratio below 1) and the
 absolute means of A and B. One verdict per comparison, corrected over all of
 the report's comparisons by Holm's method. For each swept key with two
 values or more, the same cell at each value, and the spread of those ratios.
+
+A report reads a store (:func:`compute_report`) or rows held in memory (:func:`report_of_rows`: a pyarrow
+Table or a list of row dicts, with what it needs of the manifest, :func:`sweep_manifest`).
 """
 
 from __future__ import annotations
@@ -27,17 +30,19 @@ import textwrap
 from pathlib import Path
 
 import numpy as np
+import pyarrow as pa
 
 from ..analysis.stats import BCA_MIN_N, CONFIDENCE, MIN_N, holm, interval, log_ratios
 from ..errors import UserError
 from ..output.files import atomic_write_bytes
 from ..output.report import write_json
 from ..plant.model import JOINTS
-from .spec import key_unit
-from .store import read_manifest, scan_rows
+from .spec import Sweep, key_unit
+from .store import read_manifest, row_schema, scan_rows
 
-__all__ = ["CRITERIA", "compute_report", "format_report", "format_markdown", "print_report", "plot_report",
-           "metric_label", "comparisons", "PairedRows", "log_ticks"]
+__all__ = ["CRITERIA", "compute_report", "report_of_rows", "report", "sweep_manifest", "rows_table", "format_report",
+           "format_markdown", "print_report", "plot_report", "render_pictures", "metric_label", "comparisons",
+           "PairedRows", "log_ticks", "fmt_num", "fmt_ci"]
 
 CRITERIA = ("worst_e_deg", "rms_e_deg", "rms_tau")
 _CRITERION = {"worst_e_deg": ("worst |e|", "°"), "rms_e_deg": ("RMS e", "°"), "rms_tau": ("RMS τ", "N·m")}
@@ -77,13 +82,28 @@ def comparisons(variants: list[str], baseline: str, pairs: list[tuple[str, str]]
     return out
 
 
-class PairedRows:
-    """The store's rows, indexed by (point, seed) and variant."""
+def rows_table(rows: list[dict], manifest: dict) -> pa.Table:
+    """Row dicts (a store's rows, any extra keys ignored) as the Table a store's scan reads: the manifest's
+    schema (a column a row lacks is null), sorted by (point, seed, variant)."""
+    table = pa.Table.from_pylist(rows, schema=row_schema(manifest["axis_columns"]))
+    return table.sort_by([("point", "ascending"), ("seed", "ascending"), ("variant", "ascending")])
 
-    def __init__(self, root: Path, manifest: dict) -> None:
-        scan = scan_rows(root, manifest)
-        table = scan.table
-        self.damage = scan.damage()  # unreadable files skipped, duplicates dropped: said in the report
+
+def sweep_manifest(sweep: Sweep, sweep_file: str | None = None) -> dict:
+    """What a report reads of a store's manifest, for ``sweep`` without a store: its file (``sweep_file``,
+    default its path), description, variants, baseline, rows expected and axis columns and keys."""
+    return {"sweep_file": str(sweep.path) if sweep_file is None else sweep_file,
+            "description": sweep.spec.description, "variants": sweep.variants, "baseline": sweep.spec.baseline,
+            "rows_expected": len(sweep.points) * len(sweep.variants), "axis_columns": sweep.columns,
+            "axis_keys": {ax.column: ax.keys for ax in sweep.spec.axes}}
+
+
+class PairedRows:
+    """A sweep's rows (a Table as :func:`~pantilt_mj.sweep.store.scan_rows` reads it: sorted, one per (point,
+    variant, seed)), indexed by (point, seed) and variant; ``damage``: what the scan found wrong, or ""."""
+
+    def __init__(self, table: pa.Table, damage: str = "") -> None:
+        self.damage = damage  # unreadable files skipped, duplicates dropped: said in the report
         self.cols = {n: table.column(n).to_pylist() for n in table.column_names}
         self.num_rows = table.num_rows
         self.keys = sorted({(p, s) for p, s in zip(self.cols["point"], self.cols["seed"])})
@@ -93,6 +113,12 @@ class PairedRows:
         for i, (p, s, v) in enumerate(zip(self.cols["point"], self.cols["seed"], self.cols["variant"])):
             self.index.setdefault(v, np.full(len(self.keys), -1))[at[(p, s)]] = i
         self.status = np.asarray(self.cols["status"] + ["missing"], dtype=object)  # index -1: missing
+
+    @classmethod
+    def of_store(cls, root: Path, manifest: dict) -> "PairedRows":
+        """The rows of the store at ``root``."""
+        scan = scan_rows(root, manifest)
+        return cls(scan.table, scan.damage())
 
     def axis_values(self, column: str) -> list:
         """Per (point, seed): the value of an axis column (the same for every variant of a point)."""
@@ -181,16 +207,31 @@ def compute_report(root: Path, baseline: str | None = None, pairs: list[tuple[st
     """The report of the store at ``root`` (see the module docstring); also what report.json holds.
     ``baseline``: default the sweep's; ``pairs``: more (A, B) comparisons."""
     manifest = read_manifest(root)
-    rows = PairedRows(root, manifest)
+    return report(PairedRows.of_store(root, manifest), manifest, baseline, pairs, store=str(root))
+
+
+def report_of_rows(rows: pa.Table | list[dict], manifest: dict, baseline: str | None = None,
+                   pairs: list[tuple[str, str]] | None = None) -> tuple[dict, PairedRows]:
+    """The report of rows held in memory (a Table as a store's scan reads it, or row dicts: :func:`rows_table`)
+    and the rows as it read them; ``manifest``: at least what :func:`sweep_manifest` gives."""
+    table = rows if isinstance(rows, pa.Table) else rows_table(rows, manifest)
+    paired = PairedRows(table)
+    return report(paired, manifest, baseline, pairs), paired
+
+
+def report(rows: PairedRows, manifest: dict, baseline: str | None = None,
+           pairs: list[tuple[str, str]] | None = None, store: str = "") -> dict:
+    """The report of ``rows`` (module docstring) under ``manifest`` (a store's, or :func:`sweep_manifest`'s:
+    ``version`` and ``git_commit`` are "" when it has none); ``store``: where the rows are kept, or ""."""
     variants = manifest["variants"]
     baseline = manifest["baseline"] if baseline is None else baseline
     comps = comparisons(variants, baseline, pairs or [])
     unit = "seeds" if rows.points <= 1 else "pairs"
     rep: dict[str, object] = {
-        "store": str(root), "sweep_file": manifest["sweep_file"], "description": manifest.get("description", ""),
+        "store": store, "sweep_file": manifest["sweep_file"], "description": manifest.get("description", ""),
         "baseline": baseline, "rows": rows.num_rows, "rows_expected": manifest["rows_expected"],
-        "complete": rows.num_rows >= manifest["rows_expected"], "git_commit": manifest["git_commit"],
-        "version": manifest["version"], "damage": rows.damage,
+        "complete": rows.num_rows >= manifest["rows_expected"], "git_commit": manifest.get("git_commit", ""),
+        "version": manifest.get("version", ""), "damage": rows.damage,
         "statistics": {"estimate": "geometric mean of the paired ratios A / B (lower is better)",
                        "confidence": CONFIDENCE, "methods": {
                            "n too small": f"n < {MIN_N}: no interval",
@@ -235,11 +276,13 @@ def compute_report(root: Path, baseline: str | None = None, pairs: list[tuple[st
     return rep
 
 
-def _fmt(x: object, nd: int = 3) -> str:
+def fmt_num(x: object, nd: int = 3) -> str:
+    """A report number to ``nd`` decimals, "n/a" when there is none."""
     return "n/a" if x is None else f"{x:.{nd}f}"
 
 
-def _ci(lo_hi: list) -> str:
+def fmt_ci(lo_hi: list) -> str:
+    """A report cell's 95 % interval, "[lo, hi]" to 3 decimals ("n too small" without one)."""
     lo, hi = lo_hi
     return "n too small" if lo is None or hi is None else f"[{lo:.3f}, {hi:.3f}]"
 
@@ -270,8 +313,8 @@ def format_report(rep: dict) -> str:
     for a, b, metric, s in _cells(rep):
         left = sum(s[f"n_{c}"] for c in _EXCLUDED)
         lines.append(f"{a + ' / ' + b:<26} {metric_label(metric):<15} {s['n']:>4} {left:>9} {s['method']:>6} "
-                     f"{_fmt(s['ratio']):>7} {_ci(s['ci']):>17} {_fmt(s['win_rate'], 2):>5} "
-                     f"{_fmt(s['mean_a'], 4):>9} {_fmt(s['mean_b'], 4):>9} {s['unit']}")
+                     f"{fmt_num(s['ratio']):>7} {fmt_ci(s['ci']):>17} {fmt_num(s['win_rate'], 2):>5} "
+                     f"{fmt_num(s['mean_a'], 4):>9} {fmt_num(s['mean_b'], 4):>9} {s['unit']}")
     lines.append("verdicts:")
     lines += [f"  {v['text']}" for v in rep["verdicts"]]
     lines.append("runs: " + "; ".join(f"{v} {f['runs']} ({f['diverged']} diverged, {f['failed']} failed)"
@@ -283,10 +326,10 @@ def format_report(rep: dict) -> str:
             lines.append(f"what moves {a} / {b} on RMS e (spread of the per-value ratios, pan / tilt):")
             for k in sorted(keys, key=lambda k: -max(keys[k][f"{ax}_rms_e_deg"]["spread"] or 0 for ax in JOINTS)):
                 pan, tilt = keys[k]["pan_rms_e_deg"], keys[k]["tilt_rms_e_deg"]
-                lvl = ", ".join(f"{p['value']}: {_fmt(p['ratio'])}/{_fmt(t['ratio'])}"
+                lvl = ", ".join(f"{p['value']}: {fmt_num(p['ratio'])}/{fmt_num(t['ratio'])}"
                                 + (f" (left out {_excluded(p)})" if _excluded(p) else "")
                                 for p, t in zip(pan["levels"], tilt["levels"]))
-                lines.append(f"  {k:<24} spread {_fmt(pan['spread'])} / {_fmt(tilt['spread'])}   ratios {lvl}")
+                lines.append(f"  {k:<24} spread {fmt_num(pan['spread'])} / {fmt_num(tilt['spread'])}   ratios {lvl}")
     return "\n".join(lines)
 
 
@@ -308,8 +351,9 @@ def format_markdown(rep: dict, pictures: list[Path]) -> str:
             "mean B |", "|---|---|---|---:|---:|---:|---:|---|---:|---|---:|---:|---:|"]
     for a, b, metric, s in _cells(rep):
         out.append(f"| {a} | {b} | {metric_label(metric)} | {s['n']} | {s['n_diverged']} | {s['n_failed']} | "
-                   f"{s['n_missing']} | {s['method']} | {_fmt(s['ratio'])} | {_ci(s['ci'])} | "
-                   f"{_fmt(s['win_rate'], 2)} | {_fmt(s['mean_a'], 4)} {s['unit']} | {_fmt(s['mean_b'], 4)} {s['unit']} |")
+                   f"{s['n_missing']} | {s['method']} | {fmt_num(s['ratio'])} | {fmt_ci(s['ci'])} | "
+                   f"{fmt_num(s['win_rate'], 2)} | {fmt_num(s['mean_a'], 4)} {s['unit']} | "
+                   f"{fmt_num(s['mean_b'], 4)} {s['unit']} |")
     out += ["", "## Runs", "", "| variant | runs | diverged | failed |", "|---|---:|---:|---:|"]
     out += [f"| {v} | {f['runs']} | {f['diverged']} | {f['failed']} |" for v, f in rep["failures"].items()]
     if pictures:
@@ -348,10 +392,12 @@ def _safe(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", name)
 
 
-def _savefig(fig, path: Path) -> None:  # noqa: ANN001 - matplotlib Figure
+def _png(plt, fig) -> bytes:  # noqa: ANN001 - matplotlib.pyplot, a Figure
+    """The figure as PNG bytes (110 dpi), the figure closed."""
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110)
-    atomic_write_bytes(path, buf.getvalue())
+    plt.close(fig)
+    return buf.getvalue()
 
 
 def log_ticks(axis, lo: float, hi: float) -> None:  # noqa: ANN001 - a matplotlib Axis
@@ -379,27 +425,35 @@ def _caption(fig, text: str) -> None:  # noqa: ANN001
 
 
 def plot_report(rep: dict, root: Path) -> list[Path]:
-    """PNGs beside the store, per comparison: the RMS-e ratio against each swept key (geometric mean and 95 %
-    interval per value, cells with left-out pairs marked), and a heatmap over each pair of swept keys
-    (averaged over seeds and the other keys). Returns the files."""
+    """The pictures of :func:`render_pictures` as PNGs beside the store at ``root``. Returns the files."""
+    out = []
+    for name, data in render_pictures(rep, PairedRows.of_store(root, read_manifest(root))).items():
+        atomic_write_bytes(root / name, data)
+        out.append(root / name)
+    return out
+
+
+def render_pictures(rep: dict, rows: PairedRows) -> dict[str, bytes]:
+    """Per comparison: the RMS-e ratio against each swept key (geometric mean and 95 % interval per value,
+    cells with left-out pairs marked), and a heatmap over each pair of swept keys (averaged over seeds and the
+    other keys), from the report ``rep`` of ``rows``: file name → PNG bytes."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    out = []
+    out = {}
     labels = rep["axis_labels"]
-    rows = PairedRows(root, read_manifest(root))
     for a, per in rep["sensitivity"].items():
         for b, keys in per.items():
             for k in keys:
-                out.append(_ratio_plot(plt, rep, a, b, k, keys[k], labels[k], root))
+                out.update([_ratio_plot(plt, rep, a, b, k, keys[k], labels[k])])
             for k1, k2 in itertools.combinations(list(keys), 2):
-                out.append(_heatmap(plt, rep, rows, a, b, k1, k2, root))
+                out.update([_heatmap(plt, rep, rows, a, b, k1, k2)])
     return out
 
 
-def _ratio_plot(plt, rep: dict, a: str, b: str, k: str, per: dict, xlabel: str, root: Path) -> Path:  # noqa: ANN001
+def _ratio_plot(plt, rep: dict, a: str, b: str, k: str, per: dict, xlabel: str) -> tuple[str, bytes]:  # noqa: ANN001
     from matplotlib.ticker import NullFormatter
 
     fig, axp = plt.subplots(figsize=(6.4, 4.6))
@@ -444,13 +498,10 @@ def _ratio_plot(plt, rep: dict, a: str, b: str, k: str, per: dict, xlabel: str, 
                   + (" Red ✕: a value with pairs left out (diverged, failed, missing) or too few for an interval."
                      if marked else ""))
     fig.tight_layout(rect=(0, 0.1, 1, 1))
-    path = root / f"ratio_{_safe(a)}_over_{_safe(b)}_{_safe(k)}.png"
-    _savefig(fig, path)
-    plt.close(fig)
-    return path
+    return f"ratio_{_safe(a)}_over_{_safe(b)}_{_safe(k)}.png", _png(plt, fig)
 
 
-def _heatmap(plt, rep: dict, rows: PairedRows, a: str, b: str, k1: str, k2: str, root: Path) -> Path:  # noqa: ANN001
+def _heatmap(plt, rep: dict, rows: PairedRows, a: str, b: str, k1: str, k2: str) -> tuple[str, bytes]:  # noqa: ANN001
     """A per-axis grid of the RMS-e ratio over (k1, k2), computed from the rows per cell."""
     from matplotlib.colors import LogNorm
     from matplotlib.ticker import NullLocator
@@ -485,10 +536,7 @@ def _heatmap(plt, rep: dict, rows: PairedRows, a: str, b: str, k1: str, k2: str,
     _caption(fig, f"Each cell: geometric mean of the paired RMS-e ratios {a} / {b}, averaged over {over} "
                   f"({_methods(cells)}); blue: {a} better, colour scale clipped to 0.5-2. Red text: pairs left out.")
     fig.tight_layout(rect=(0, 0.08, 1, 1))
-    path = root / f"heatmap_{_safe(a)}_over_{_safe(b)}_{_safe(k1)}_{_safe(k2)}.png"
-    _savefig(fig, path)
-    plt.close(fig)
-    return path
+    return f"heatmap_{_safe(a)}_over_{_safe(b)}_{_safe(k1)}_{_safe(k2)}.png", _png(plt, fig)
 
 
 def print_report(root: Path, baseline: str | None = None, pairs: list[tuple[str, str]] | None = None) -> dict:
