@@ -51,7 +51,8 @@ from .spec import Sweep, load_sweep
 from .store import Store, open_store
 
 __all__ = ["WEIGHTS", "FAILED_RATIO", "PAPER_VARIANTS", "DEFAULT_CONTROLLERS", "Board", "variant_name", "variant_table",
-           "tuned_tables", "store_dirs", "prepare", "score", "write_board"]
+           "tuned_tables", "store_dirs", "write_sweep", "prepare", "score", "score_rows", "format_markdown",
+           "board_png", "write_board"]
 
 PLANT_PERTURBATION = 0.10
 WEIGHTS = {"rms_e_deg": 0.4, "worst_e_deg": 0.2, "rms_tau": 0.2, "chatter_tau": 0.2}
@@ -145,29 +146,37 @@ def store_dirs(board: Board, out: Path) -> list[Path]:
     return [out / "stores" / name for name in names]
 
 
-def prepare(board: Board, out: Path, force: bool) -> list[tuple[Sweep, Store]]:
-    """Write ``out/scenarios/<name>.toml`` and ``out/sweeps/<name>.toml`` per scenario, load and validate
-    every one (one-line UserError), and open each store ``out/stores/<name>`` (resumed when it is there)."""
+def write_sweep(board: Board, path: Path, out: Path) -> Sweep:
+    """Write ``out/scenarios/<name>.toml`` and ``out/sweeps/<name>.toml`` for the board's scenario ``path``
+    (``name``: its file's stem), and load and validate the sweep (one-line UserError)."""
     import tomli_w
 
+    name = path.stem
+    for d in ("scenarios", "sweeps"):
+        (out / d).mkdir(parents=True, exist_ok=True)
+    scen = out / "scenarios" / f"{name}.toml"
+    atomic_write_bytes(scen, (f"# {path}: variants replaced by the leaderboard's controllers\n"
+                              + tomli_w.dumps(_scenario_table(path, board))).encode())
+    spec: dict[str, object] = {"base": f"../scenarios/{name}.toml", "description": f"leaderboard: {name}",
+                               "variants": [variant_name(c) for c in board.controllers],
+                               "baseline": variant_name(board.reference),
+                               "seeds": board.seeds, "plant_perturbation": board.plant_perturbation}
+    if board.duration is not None:
+        spec["axes"] = [{"key": "simulation.duration", "values": [board.duration]}]
+    sw_path = out / "sweeps" / f"{name}.toml"
+    atomic_write_bytes(sw_path, tomli_w.dumps(spec).encode())
+    return load_sweep(sw_path)
+
+
+def prepare(board: Board, out: Path, force: bool) -> list[tuple[Sweep, Store]]:
+    """Write and load each scenario's sweep (:func:`write_sweep`) and open each store ``out/stores/<name>``
+    (resumed when it is there)."""
     jobs = []
     stores = store_dirs(board, out)
     for d in ("scenarios", "sweeps", "stores"):
         (out / d).mkdir(parents=True, exist_ok=True)
     for path, store_dir in zip(board.scenarios, stores):
-        name = store_dir.name
-        scen = out / "scenarios" / f"{name}.toml"
-        atomic_write_bytes(scen, (f"# {path}: variants replaced by the leaderboard's controllers\n"
-                                  + tomli_w.dumps(_scenario_table(path, board))).encode())
-        spec: dict[str, object] = {"base": f"../scenarios/{name}.toml", "description": f"leaderboard: {name}",
-                                   "variants": [variant_name(c) for c in board.controllers],
-                                   "baseline": variant_name(board.reference),
-                                   "seeds": board.seeds, "plant_perturbation": board.plant_perturbation}
-        if board.duration is not None:
-            spec["axes"] = [{"key": "simulation.duration", "values": [board.duration]}]
-        sw_path = out / "sweeps" / f"{name}.toml"
-        atomic_write_bytes(sw_path, tomli_w.dumps(spec).encode())
-        sweep = load_sweep(sw_path)
+        sweep = write_sweep(board, path, out)
         jobs.append((sweep, open_store(store_dir, sweep, resume=store_dir.exists() and not force, force=force)))
     return jobs
 
@@ -213,14 +222,18 @@ def _summary(d: np.ndarray) -> dict:
 
 
 def score(board: Board, jobs: list[tuple[Sweep, Store]]) -> dict:
-    """The leaderboard's JSON: per-scenario and overall scores (see the module docstring)."""
+    """The leaderboard's JSON of the stores ``jobs`` (:func:`score_rows`)."""
+    return score_rows(board, {store.root.name: PairedRows.of_store(store.root, store.manifest) for _, store in jobs},
+                      sorted({p.seed for sw, _ in jobs for p in sw.points}))
+
+
+def score_rows(board: Board, stored: dict[str, PairedRows], seeds: list[int]) -> dict:
+    """The leaderboard's JSON: per-scenario and overall scores (see the module docstring) of each scenario's
+    rows (``stored``: its name → its sweep's rows) over ``seeds`` (every seed the sweeps run)."""
     ref = board.reference
     per_scenario: dict[str, dict] = {}
-    seeds = sorted({p.seed for sw, _ in jobs for p in sw.points})
-    overall_l = {c: np.full((len(jobs), len(seeds)), np.nan) for c in board.controllers}
-    for j, (sweep, store) in enumerate(jobs):
-        rows = PairedRows(store.root, store.manifest)
-        name = store.root.name
+    overall_l = {c: np.full((len(stored), len(seeds)), np.nan) for c in board.controllers}
+    for j, (name, rows) in enumerate(stored.items()):
         per_scenario[name] = {}
         at = {s: i for i, s in enumerate(seeds)}
         for c in board.controllers:
@@ -298,7 +311,8 @@ def _csv(lb: dict) -> bytes:
     return buf.getvalue().encode()
 
 
-def _png(lb: dict) -> bytes:
+def board_png(lb: dict) -> bytes:
+    """``leaderboard.png``: each controller's overall score with its interval, and its score per scenario."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -346,7 +360,8 @@ def format_text(lb: dict) -> str:
 def write_board(lb: dict, out: Path) -> list[Path]:
     """``out/leaderboard.json``, ``.csv``, ``.md`` and ``.png``, each written whole or not at all."""
     files = {"leaderboard.json": (json.dumps(lb, indent=1, allow_nan=False) + "\n").encode(),
-             "leaderboard.csv": _csv(lb), "leaderboard.md": format_markdown(lb).encode(), "leaderboard.png": _png(lb)}
+             "leaderboard.csv": _csv(lb), "leaderboard.md": format_markdown(lb).encode(),
+             "leaderboard.png": board_png(lb)}
     for name, data in files.items():
         atomic_write_bytes(out / name, data)
     return [out / n for n in files]
