@@ -251,11 +251,18 @@ def _render_seeds(res: Results) -> dict[str, str]:
     return {"sweep-seeds": _fenced(format_report(rep)), "sweep-seeds.ratios": "\n".join(out)}
 
 
+def _case(j: Job) -> str:
+    """A sweep job's verify stratum: its point and variant (every case before a second seed of one), else its
+    kind."""
+    a = j["args"]
+    return f"{a['sweep']}:p{a['point']}:{a['variant']}" if j["kind"] == "sweep" else j["kind"]
+
+
 def _shipped(name: str, ref: str, what: str, markers: tuple[str, ...], render: Callable[[Results], dict[str, str]],
              **kw: object) -> Experiment:
     """An experiment of every task of the shipped sweep ``ref``."""
     return Experiment(name, what, markers, lambda: sweep_jobs(ref), render,
-                      inputs=lambda: job_inputs(sweep_jobs(ref)), **kw)
+                      inputs=lambda: job_inputs(sweep_jobs(ref)), stratum=_case, **kw)
 
 
 EXPERIMENTS = [
@@ -265,7 +272,7 @@ EXPERIMENTS = [
              "gains as the plant moves 0-30 % from their model", ("model-error",), _render_model_error),
     Experiment("accel-source", "sweeps/accel_source.toml: q̂̈ from the CHGO and from an ideal sensor, with the axis "
                "inertia linear reports for accel_sensor.toml", ("accel-source",), _accel_source_jobs,
-               _render_accel_source, inputs=lambda: job_inputs(_accel_source_jobs())),
+               _render_accel_source, inputs=lambda: job_inputs(_accel_source_jobs()), stratum=_case),
     _shipped("disturbance-frequency", "disturbance_frequency.toml", "sweeps/disturbance_frequency.toml: the "
              "torque sine at 2-20 Hz, classic AFB and the hybrid law against PD", ("disturbance-frequency",),
              _render_frequency),
