@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from pantilt_mj.cli.app import main
-from pantilt_mj.sweep.report import compute_report
+from pantilt_mj.sweep.report import compute_report, report_of_rows, sweep_manifest
+from pantilt_mj.sweep.store import read_rows
 from pantilt_mj.sweep.spec import load_sweep
 from pantilt_mj.sweep.store import open_store
 from marks import slow_but_the_first
@@ -105,6 +106,20 @@ def test_too_few_pairs_give_no_interval(tmp_path: Path) -> None:
     cell = rep["pairs"]["afb"]["no_afb"]["pan_rms_e_deg"]
     assert cell["method"] == "n too small" and cell["ci"] == [None, None] and cell["n"] == 2
     assert rep["verdicts"][0]["verdict"] == "n too small" and "n too small (2 seeds" in rep["verdicts"][0]["text"]
+
+
+def test_a_report_of_rows_in_memory_is_the_stores(tmp_path: Path) -> None:
+    """The rows as dicts, shuffled, with a Sweep's manifest fields: the same report as the store gives (less the
+    store's folder, version and commit), pictures' rows included."""
+    out = _store(tmp_path, diverged=(1, 3, "afb"))
+    rows = read_rows(out).to_pylist()
+    np.random.default_rng(0).shuffle(rows)
+    mine, paired = report_of_rows(rows, sweep_manifest(load_sweep(tmp_path / "s.toml")), pairs=[("afb_desired", "afb")])
+    theirs = compute_report(out, pairs=[("afb_desired", "afb")])
+    assert paired.num_rows == 96 and mine["store"] == "" and mine["sweep_file"] == str(tmp_path / "s.toml")
+    for k in ("store", "git_commit", "version"):
+        mine.pop(k), theirs.pop(k)
+    assert json.dumps(mine, sort_keys=True) == json.dumps(theirs, sort_keys=True)
 
 
 @pytest.mark.parametrize("flags, msg", slow_but_the_first([
