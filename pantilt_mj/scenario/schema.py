@@ -462,6 +462,15 @@ class Scenario(_Section):
         merged.update({k: x for k, x in v.controller.model_dump(exclude_unset=True).items()})
         return Controller(**merged)
 
+    def reads_acceleration(self, variant: str) -> bool:
+        """Whether ``variant``'s controller reads q̂̈, as its metrics.json says: the hybrid law's ``afb`` switch, else
+        its kind's declaration (:func:`pantilt_mj.control.base.reads_acceleration`: classic AFB with K_a = 0
+        reads it times nothing: no)."""
+        from ..control.base import reads_acceleration
+
+        ctl = self.controller_for(variant)
+        return bool(self.variants[variant].afb) if ctl.kind == "hybrid" else reads_acceleration(ctl.kind, ctl.Ka)
+
     @model_validator(mode="after")
     def _timeline(self) -> "Scenario":
         problem = timeline_problem(self.events, self.simulation.duration, self.simulation.control_rate)

@@ -24,18 +24,14 @@ from dataclasses import replace
 
 from ...analysis.plant_report import format_plant_report
 from ...sensing.estimators import EstimatorReport, format_report
+from ...sweep.report import fmt_num
+from ..tables import fenced
 from ..base import Experiment, Job, Results, evaluator, job
 from ..jobs import job_inputs, scenario_table
 
 AXES = ("pan", "tilt")
 
 
-def _fenced(text: str) -> str:
-    return f"```\n{text.rstrip()}\n```"
-
-
-def _num(x: float | None, nd: int = 3) -> str:
-    return "n/a" if x is None else f"{x:.{nd}f}"
 
 
 def _by_id(j: Job) -> str:
@@ -112,8 +108,8 @@ def _linear_points(rep: dict[str, dict]) -> str:
            "stable at Ĵ = 0 pan / tilt |", "|---|---|---|---|"]
     for key, what in rows:
         a = rep[key]["axes"].values()
-        out.append(f"| {what} | " + " / ".join(_num(x["J_crit_fraction"]) for x in a) + " | "
-                   + " / ".join(_num(x["learning_gain_peak"]) for x in a) + " | "
+        out.append(f"| {what} | " + " / ".join(fmt_num(x["J_crit_fraction"]) for x in a) + " | "
+                   + " / ".join(fmt_num(x["learning_gain_peak"]) for x in a) + " | "
                    + " / ".join("yes" if x["stable"] else "no" for x in a) + " |")
     return "\n".join(out)
 
@@ -202,7 +198,7 @@ def _render_estimators(name: str) -> Callable[[Results], dict[str, str]]:
     """The fenced report of the stored estimator report of experiment ``name`` (its one row)."""
     def render(res: Results) -> dict[str, str]:
         (row,) = res.rows(name)
-        return {name: _fenced(format_report(EstimatorReport.from_dict(row["out"])))}
+        return {name: fenced(format_report(EstimatorReport.from_dict(row["out"])))}
     return render
 
 
@@ -250,7 +246,7 @@ def _plant(a: dict) -> dict:
 
 def _render_plant(res: Results) -> dict[str, str]:
     (row,) = res.rows("plant")
-    return {"plant": _fenced(format_plant_report(row["out"]))}
+    return {"plant": fenced(format_plant_report(row["out"]))}
 
 
 EXPERIMENTS = [

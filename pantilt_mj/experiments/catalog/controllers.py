@@ -9,9 +9,9 @@ from __future__ import annotations
 import math
 
 from ...plant.model import JOINTS
+from ..tables import fenced
 from ..base import Experiment, Job, Results, evaluator, job
 from ..jobs import job_inputs, run_job, scenario_table
-from .library import _fenced
 
 PAPER = "paper.toml"
 EPS2 = (0.005, 0.010, 0.015, 0.030)  # s: the second observer's ε2
@@ -42,7 +42,7 @@ def _render_eps2(res: Results) -> dict[str, str]:
     lines = [f"eps2 {e:<5g} " + _axes_line(out[_eps2_id(e)]) for e in EPS2]
     lines += ["Upsilon_J = 0 (afb, J^ frozen at 0): " + _axes_line(out["upsilon_j=0/afb"], False),
               "no_afb for reference:                " + _axes_line(out["no_afb"], False)]
-    return {"afb-eps2": _fenced("\n".join(lines))}
+    return {"afb-eps2": fenced("\n".join(lines))}
 
 
 CONTEST = "contest.toml"

@@ -14,9 +14,9 @@ import math
 from dataclasses import dataclass
 
 from ...plant.model import JOINTS
+from ..tables import fenced
 from ..base import Experiment, Job, Results
 from ..jobs import job_inputs, run_job, scenario_table
-from .library import _fenced
 
 DRIVE_VARIANTS = ("afb", "no_afb", "afb_desired")
 RIPPLE = "torque_ripple.toml"
@@ -50,7 +50,7 @@ def _render_drives(res: Results) -> dict[str, str]:
             lines.append(f"{what if i == 0 else '':20s} {v:11s} {r['pan_rms_e_deg']:.3f} / {r['tilt_rms_e_deg']:.3f} "
                          f"{ratio:>11s} {r['pan_rms_tau']:9.2f} {r['pan_last_period_rms_e_deg']:6.3f} {J:>5s} "
                          f"{r['pan_Fs_hat']:6.2f}")
-    return {"drives": _fenced("\n".join(lines))}
+    return {"drives": fenced("\n".join(lines))}
 
 
 #: variants added to the scenario's own: the feedforward-only reading and the baselines that read q̂̈
@@ -154,7 +154,7 @@ class DriveSweep:
         lines += ["", "the first row at which each variant saturates or diverges (rows from "
                   + ("short lag to long):" if self.lags else "stiff to soft):")]
         lines += [f"  {v:<18} {first_bad.get(v, 'neither, on every row')}" for v in self.variants()]
-        return {self.name: _fenced("\n".join(lines))}
+        return {self.name: fenced("\n".join(lines))}
 
 
 def _num(x: float | None) -> float:

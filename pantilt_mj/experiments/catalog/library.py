@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from ...library import scenario_dir
 from ...output.report import format_robustness, format_scenario, robustness_entry
+from ..tables import fenced
 from ..base import Experiment, Results
 from ..compare import compare_jobs, compared
 from ..jobs import job_inputs
@@ -20,9 +21,6 @@ def _library() -> list[str]:
 def _library_jobs() -> list[dict]:
     return [j for ref in _library() for j in compare_jobs(ref)]
 
-
-def _fenced(text: str) -> str:
-    return f"```\n{text.rstrip()}\n```"
 
 
 def _render_library(res: Results) -> dict[str, str]:
@@ -39,7 +37,7 @@ def _render_library(res: Results) -> dict[str, str]:
     lines += ["", format_robustness(entries),
               f"wrote runs/library/<scenario>/compare.json for {len(entries)} scenarios",
               "wrote runs/library/robustness.csv, runs/library/robustness.json"]
-    return {"library": _fenced("\n".join(lines))}
+    return {"library": fenced("\n".join(lines))}
 
 
 def _ratio_table(res: Results, ref: str, rows: list[tuple[str, str]]) -> str:
@@ -70,7 +68,7 @@ def _render_answer(res: Results) -> dict[str, str]:
             ("minus_meas", "AFB, desired-compensation reading W(q̇d, q̈d)"),
             ("plus_ff", "no-AFB + the inertia feedforward Ĵ q̈d alone"),
             ("plus_ff_meas", "no-AFB + feedforward from the measured q̂̈")]),
-        "answer.attribution": _fenced(_between(text, "Attribution over", "Learning curves")),
+        "answer.attribution": fenced(_between(text, "Attribution over", "Learning curves")),
         "answer.variants": _ratio_table(res, "ablation.toml", [
             ("minus_meas_adapt", "printed law, q̈_d in the adaptation only"),
             ("minus_meas_ff", "printed law, q̈_d in τ_a only"), ("no_afb_desired", "no-AFB with sgn q̇_d"),
@@ -81,7 +79,7 @@ def _render_answer(res: Results) -> dict[str, str]:
 def _render_paper(res: Results) -> dict[str, str]:
     """``compare paper``'s printed report from Table 1 on."""
     c = compared(res, "library", "paper.toml")
-    return {"paper-tables": _fenced(_between(format_scenario(c.scenario, c.summary, c.metrics), "Table 1.", "\0"))}
+    return {"paper-tables": fenced(_between(format_scenario(c.scenario, c.summary, c.metrics), "Table 1.", "\0"))}
 
 
 def _render_disturbance(res: Results) -> dict[str, str]:

@@ -6,9 +6,9 @@ divergence detector (``dropout-widths``).
 from __future__ import annotations
 
 from ...plant.model import JOINTS
+from ..tables import fenced
 from ..base import Experiment, Job, Results
 from ..jobs import job_inputs, run_job
-from .library import _fenced
 
 OFFPERIOD = "offperiod_disturbance.toml"
 
@@ -39,7 +39,7 @@ def _render_offperiod(res: Results) -> dict[str, str]:
         lines.append(" ".join([f"{v:<12}", *(f"{ax} {r[f'{ax}_rms_e_deg'] / ref[f'{ax}_rms_e_deg']:.2f}"
                                              for ax in JOINTS),
                                f"pan RMS tau {r['pan_rms_tau'] / ref['pan_rms_tau']:.2f}"]))
-    return {"offperiod-pieces": _fenced("\n".join(lines))}
+    return {"offperiod-pieces": fenced("\n".join(lines))}
 
 
 DROPOUT = "encoder_dropout.toml"
@@ -71,7 +71,7 @@ def _render_dropout(res: Results) -> dict[str, str]:
             cells.append(f"{v} " + (f"diverged at {r['t_end']:.3f} s" if r["status"] != "completed"
                                     else f"worst {r[WORST]:.2f}°"))
         lines.append(f"dropout {w * 1000:3.0f} ms: " + "; ".join(cells))
-    return {"dropout-widths": _fenced("\n".join(lines))}
+    return {"dropout-widths": fenced("\n".join(lines))}
 
 
 EXPERIMENTS = [

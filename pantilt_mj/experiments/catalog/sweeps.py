@@ -15,10 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ...analysis.stats import Interval, interval, log_ratios
+from ...analysis.stats import interval, log_ratios
 from ...plant.model import JOINTS
 from ...sweep.report import (PairedRows, fmt_ci, fmt_num, format_report, metric_label, render_pictures, report_of_rows,
                              sweep_manifest)
+from ..tables import fenced, ratio_cell
 from ..base import Experiment, Job, Results, evaluator, job
 from ..jobs import job_inputs, scenario_table, sweep_file, sweep_jobs
 
@@ -46,25 +47,6 @@ def sweep_report(res: Results, name: str, ref: str) -> tuple[dict, PairedRows]:
     return report_of_rows(sweep_rows(res, name), sweep_manifest(sw, Path(ref).name))
 
 
-def _fenced(text: str) -> str:
-    return f"```\n{text.rstrip()}\n```"
-
-
-def _iv_cell(iv: Interval) -> str:
-    """A paired ratio with its 95 % interval to 2 decimals (its n when too few pairs for one)."""
-    return f"{iv.ratio:.2f} [{iv.lo:.2f}, {iv.hi:.2f}]" if iv.lo is not None else f"{iv.ratio:.2f} (n {iv.n})"
-
-
-def _reads_acceleration(sc: object) -> dict[str, bool]:
-    """Which of a scenario's variants read q̂̈, as metrics.json says: the hybrid law's afb switch, else the kind's
-    (:func:`pantilt_mj.control.base.reads_acceleration`: classic AFB with K_a = 0 reads it times nothing: no)."""
-    from ...control.base import reads_acceleration
-
-    def reads(v: str) -> bool:
-        ctl = sc.controller_for(v)
-        return bool(sc.variants[v].afb) if ctl.kind == "hybrid" else reads_acceleration(ctl.kind, ctl.Ka)
-
-    return {v: reads(v) for v in sc.variants}
 
 
 # -- contest ---------------------------------------------------------------------------------------------------
@@ -76,7 +58,7 @@ def _render_contest(res: Results) -> dict[str, str]:
 
     rep, _rows = sweep_report(res, "contest", "contest.toml")
     sc = load_scenario(_sweep("contest.toml").base_path)
-    reads, base = _reads_acceleration(sc), rep["baseline"]
+    reads, base = {v: sc.reads_acceleration(v) for v in sc.variants}, rep["baseline"]
     out = ["| variant | reads q̂̈ | pan RMS e (°) | ratio [95 % CI] | tilt RMS e (°) | ratio [95 % CI] | "
            "pan RMS τ (N·m) | ratio | n |", "|---|---|---|---|---|---|---|---|---|"]
     first = rep["pairs"][next(iter(rep["pairs"]))][base]
@@ -111,7 +93,7 @@ def _render_model_error(res: Results) -> dict[str, str]:
             iv = interval(log_ratios(np.array([by[(v, fs[-1], s)][col] for s in seeds]),
                                      np.array([by[(v, fs[0], s)][col] for s in seeds])))
             out.append(f"| {v if ax == 'pan' else ''} | {ax} | " + " | ".join(f"{m:.4f}" for m in means)
-                       + f" | {_iv_cell(iv)} |")
+                       + f" | {ratio_cell(iv)} |")
     return {"model-error": "\n".join(out)}
 
 
@@ -248,7 +230,7 @@ def _render_seeds(res: Results) -> dict[str, str]:
         e = c["pan_rms_e_deg"]
         out.append(f"| {what} | {cell(e)} | {cell(c['tilt_rms_e_deg'])} | {cell(c['pan_rms_tau'])} "
                    f"| {e['wins']} of {e['n']} |")
-    return {"sweep-seeds": _fenced(format_report(rep)), "sweep-seeds.ratios": "\n".join(out)}
+    return {"sweep-seeds": fenced(format_report(rep)), "sweep-seeds.ratios": "\n".join(out)}
 
 
 def _case(j: Job) -> str:

@@ -17,11 +17,12 @@ from __future__ import annotations
 import numpy as np
 
 from ...analysis.stats import Interval, interval, log_ratios
+from ..tables import ratio_cell
 from ..base import Experiment, Job, Results
 from ..jobs import job_inputs, run_job, scenario_table, sweep_jobs
 
 __all__ = ["WHEN", "WHEN_SEEDS", "README_WHEN", "TUNED_ON", "PERTURBATION", "BASELINE", "condition_jobs",
-           "reads_acceleration", "ratio", "ratio_cell", "best", "EXPERIMENTS"]
+           "ratio", "best", "EXPERIMENTS"]
 
 #: the conditions of docs/when-afb-helps.md's "Tuned at equal torque", in order: (scenarios/when/NAME.toml, what)
 WHEN: tuple[tuple[str, str], ...] = (
@@ -66,28 +67,12 @@ def condition_jobs(folder: str, conds: tuple[tuple[str, str], ...]) -> list[Job]
             for name, _ in conds for s in WHEN_SEEDS for v in _tuned(folder, name)]
 
 
-def reads_acceleration(sc: object) -> dict[str, bool]:
-    """Which of a scenario's variants read q̂̈, as metrics.json says: the hybrid law's afb switch, else the kind's
-    (:func:`pantilt_mj.control.base.reads_acceleration`: classic AFB with K_a = 0 reads it times nothing: no)."""
-    from ...control.base import reads_acceleration as kind_reads
-
-    def reads(v: str) -> bool:
-        ctl = sc.controller_for(v)
-        return bool(sc.variants[v].afb) if ctl.kind == "hybrid" else kind_reads(ctl.kind, ctl.Ka)
-
-    return {v: reads(v) for v in sc.variants}
-
-
 def ratio(rows: Rows, a: str, b: str, col: str) -> Interval:
     """The paired geometric-mean ratio a / b of ``col`` over the held-out seeds where both completed, with its
     95 % interval."""
     ok = [s for s in WHEN_SEEDS if rows[(a, s)]["status"] == rows[(b, s)]["status"] == "completed"]
     return interval(log_ratios(np.array([rows[(a, s)][col] for s in ok]), np.array([rows[(b, s)][col] for s in ok])))
 
-
-def ratio_cell(iv: Interval) -> str:
-    """``ratio [lo, hi]`` to two decimals, or ``ratio (n N)`` when n is too small for an interval."""
-    return f"{iv.ratio:.2f} [{iv.lo:.2f}, {iv.hi:.2f}]" if iv.lo is not None else f"{iv.ratio:.2f} (n {iv.n})"
 
 
 def best(rows: Rows, variants: list[str], col: str) -> str:
@@ -105,7 +90,7 @@ class _Condition:
         self.variants = [v for v in sc.variants if "_tuned" in v]
         self.rows: Rows = {(v, s): out[f"{name}/{v}/s{s}"] for v in self.variants for s in WHEN_SEEDS}
         self.disturbed = any(r.get("pan_disturbance_rms_e_deg") is not None for r in self.rows.values())
-        self.reads = reads_acceleration(sc)
+        self.reads = {v: sc.reads_acceleration(v) for v in sc.variants}
 
 
 def _lines(res: Results, experiment: str, folder: str, conds: tuple[tuple[str, str], ...],
