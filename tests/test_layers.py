@@ -20,7 +20,7 @@ LAYERS = ["ground", "plant", "sensing", "control", "sim", "scenario", "output", 
           "experiments",
           "cli"]
 ROOT_MODULES = {"__init__": "ground", "trajectory": "ground", "errors": "ground", "library": "ground",
-                "kernel_cache": "ground", "names": "ground", "reading": "ground",
+                "kernel_cache": "ground", "names": "ground", "reading": "ground", "bounds": "ground",
                 "runner": "runner"}
 
 

@@ -209,10 +209,15 @@ def lock(args: argparse.Namespace, folder: Path, what: str) -> None:
 
 
 def check_duration(args: argparse.Namespace, sc) -> None:  # noqa: ANN001
-    """--duration must cover at least one control tick of the scenario."""
+    """--duration must cover at least one control tick of the scenario, and at most what a run may hold."""
+    from ..scenario.schema import run_ticks_problem
+
     if args.duration is not None and args.duration * sc.simulation.control_rate < 1:
         raise UserError(f"--duration: shorter than one control tick ({1 / sc.simulation.control_rate:g} s) "
                         f"of {sc.path}, got {args.duration:g}")
+    problem = run_ticks_problem(args.duration, sc.simulation.control_rate) if args.duration is not None else ""
+    if problem:
+        raise UserError(f"--duration: {problem} (of {sc.path})")
 
 
 def preflight(sc, variants: Sequence[str], args: argparse.Namespace, keep_record: bool) -> dict:  # noqa: ANN001

@@ -17,11 +17,15 @@ import typing
 from pathlib import Path
 from typing import Annotated, Literal, Union
 
+import numpy as np
 from pydantic import AliasChoices, BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from .. import bounds as B
+from ..bounds import bounded, per_joint
 from ..control.hybrid import LawConfig
 from ..errors import ScenarioError, UserError
 from ..names import NAME_RULE, name_problem, shown
+from ..sensing.accel import AccelSensorConfig
 from ..sensing.encoder import EncoderConfig
 from ..sensing.observer import ObserverConfig
 from .extends import origin_of, read_table
@@ -49,28 +53,42 @@ def _default(config: type, name: str) -> str:
 def _law(name: str) -> str:
     return _default(LawConfig, name)
 
-PerJoint = Union[
-    Annotated[list[float], Field(min_length=2, max_length=2)],
-    dict[Literal["pan", "tilt"], float],
-]
-
-
+# A controller's number: bounded in magnitude (a gain, a bound of Φ̂, a margin).
+_CtrlFloat = Annotated[float, Field(**B.MAX_CONTROLLER_NUMBER.constraints(signed=True))]
 # A diagonal gain: its n entries, or an n×n diagonal matrix.
-Gain = Union[list[float], list[list[float]]]
+Gain = Union[list[_CtrlFloat], list[list[_CtrlFloat]]]
+_CTRL = B.MAX_CONTROLLER_NUMBER.says()
+# Per-joint values, each entry bounded in magnitude by what the key's quantity could physically be.
+Inertias, Torques, Dampings = per_joint(B.MAX_INERTIA), per_joint(B.MAX_TORQUE), per_joint(B.MAX_DAMPING)
+Stiffnesses, Backlashes, TimeConstants = per_joint(B.MAX_STIFFNESS), per_joint(B.MAX_BACKLASH), \
+    per_joint(B.MAX_TIME_CONSTANT)
+Ratios, CoggingPeriods, CtrlGains = per_joint(B.MAX_RATIO), per_joint(B.MAX_COGGING_PERIODS), \
+    per_joint(B.MAX_CONTROLLER_NUMBER)
+
+
+def _joints(bound: B.Bound, description: str) -> typing.Any:
+    """An optional per-joint key's Field: ``description``, then its bound."""
+    return Field(None, description=f"{description}; each entry {bound.says()}")
 
 
 class _Section(BaseModel):
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, validate_default=True)
+    """A table of a scenario file. Strict: a number is a TOML number (an integer is fine where a float is
+    expected), never a string (``duration = "0.3"``) or a bool; a list is a TOML array."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, validate_default=True, strict=True)
 
 
 class Simulation(_Section):
     """Run length, control rate and seed."""
 
-    duration: float = Field(20 * math.pi, gt=0, description="simulated time, s (default 10 periods of eq 42)")
-    control_rate: float = Field(1000.0, gt=0, description="controller rate, Hz; an integer divisor of the physics rate")
+    duration: float = bounded(B.MAX_DURATION, 20 * math.pi, "simulated time, s (default 10 periods of eq 42); "
+                              f"duration × control_rate {B.MAX_RUN_TICKS.says()}", gt=0)
+    control_rate: float = bounded(B.MAX_CONTROL_RATE, 1000.0, "controller rate, Hz; an integer divisor of the "
+                                  "physics rate", gt=0)
     seed: int = Field(0, ge=0, description="seed of every random draw (encoder noise, random disturbances)")
-    compute_delay_ticks: int = Field(0, ge=0, le=1000, description="computation delay, control ticks: the torque "
-                                     "computed at tick k is applied at tick k + d (zero torque before; default 0)")
+    compute_delay_ticks: int = bounded(B.MAX_DELAY_TICKS, 0, "computation delay, control ticks: the torque "
+                                       "computed at tick k is applied at tick k + d (zero torque before; default 0)",
+                                       ge=0)
     engine: Literal["compiled", "python"] = Field(
         "compiled", description="how the control tick runs: compiled (numba callback, no Python per physics step) "
         "or python (the reference engine; same record to the bit); --engine overrides it (docs/engine.md)")
@@ -80,7 +98,19 @@ class Simulation(_Section):
         if self.duration * self.control_rate < 1:
             raise ValueError(f"@duration: shorter than one control tick ({1 / self.control_rate:g} s), "
                              f"got {self.duration:g}")
+        problem = run_ticks_problem(self.duration, self.control_rate)
+        if problem:
+            raise ValueError(f"@duration: {problem}")
         return self
+
+
+def run_ticks_problem(duration: float, control_rate: float) -> str:
+    """Why a run of ``duration`` s at ``control_rate`` Hz is too long to hold (B.MAX_RUN_TICKS), or ""."""
+    ticks = duration * control_rate
+    if ticks <= B.MAX_RUN_TICKS.limit:
+        return ""
+    return (f"{ticks:.3g} control ticks at {control_rate:g} Hz; duration × control_rate must be "
+            f"{B.MAX_RUN_TICKS.says()}, got {duration:g}")
 
 
 class Recording(_Section):
@@ -101,13 +131,13 @@ class _ModelKeys(_Section):
     """The model file and the parameters the analytic model of eq (5)-(6) holds."""
 
     model: str | None = Field(None, description="MJCF path, relative to the scenario file; default models/pan_tilt.xml")
-    J: PerJoint | None = Field(None, description="motor inertia (joint armature), kg·m², per joint")
-    Fs: PerJoint | None = Field(None, description="static friction (frictionloss), N·m, per joint")
-    Fv: PerJoint | None = Field(None, description="viscous friction (damping), N·m·s/rad, per joint")
-    m1: float | None = Field(None, gt=0, description="pan disk mass, kg")
-    m2: float | None = Field(None, gt=0, description="tilt rod mass, kg")
-    l1: float | None = Field(None, gt=0, description="pan radius (tilt pivot), m")
-    l2: float | None = Field(None, gt=0, description="tilt rod length, m")
+    J: Inertias | None = _joints(B.MAX_INERTIA, "motor inertia (joint armature), kg·m², per joint")
+    Fs: Torques | None = _joints(B.MAX_TORQUE, "static friction (frictionloss), N·m, per joint")
+    Fv: Dampings | None = _joints(B.MAX_DAMPING, "viscous friction (damping), N·m·s/rad, per joint")
+    m1: float | None = bounded(B.MAX_MASS, None, "pan disk mass, kg", gt=0)
+    m2: float | None = bounded(B.MAX_MASS, None, "tilt rod mass, kg", gt=0)
+    l1: float | None = bounded(B.MAX_LENGTH, None, "pan radius (tilt pivot), m", gt=0)
+    l2: float | None = bounded(B.MAX_LENGTH, None, "tilt rod length, m", gt=0)
 
     def overrides(self) -> dict[str, object]:
         return {k: v for k, v in self.model_dump(exclude={"model", "q0"}).items() if v is not None}
@@ -116,28 +146,40 @@ class _ModelKeys(_Section):
 class Plant(_ModelKeys):
     """The MJCF plant and parameter overrides (models/README.md lists the defaults)."""
 
-    torque_limit: PerJoint | None = Field(None, description="actuator limit (ctrlrange), N·m, per joint")
-    q0: list[float] | None = Field(None, min_length=2, max_length=2, description="initial joint angles, rad; default q_d(0)")
-    timestep: float | None = Field(None, gt=0, description="physics step, s (default 0.0005); the control period must be a whole number of steps")
-    solreffriction: list[float] | None = Field(
-        None, min_length=2, max_length=2, description="dry-friction constraint [time constant s, damping ratio], every joint (default 0.001, 1; MuJoCo raises the time constant to at least 2 × timestep)")
-    solimpfriction: list[float] | None = Field(
-        None, min_length=3, max_length=5, description="dry-friction impedance, MuJoCo's solimp [dmin, dmax, width, midpoint, power] of the friction constraint, every joint: 0 < dmin, dmax < 1, width > 0, dimensionless (default 0.99, 0.999, 0.001, 0.5, 2)")
-    noslip_iterations: int | None = Field(None, ge=0, description="MuJoCo's noslip post-solver iterations on the friction constraints (default 0: off)")
-    stiffness: PerJoint | None = Field(
-        None, description="drive stiffness k between rotor and link, N·m/rad, > 0, per joint (a two-mass joint; default none: rigid)")
-    joint_damping: PerJoint | None = Field(
-        None, description="drive damping c between rotor and link, N·m·s/rad, ≥ 0, per joint (needs stiffness; default 0)")
-    backlash: PerJoint | None = Field(
-        None, description="backlash dead band b of the drive, rad, ≥ 0, per joint (needs stiffness; default 0)")
-    actuator_tau_s: PerJoint | None = Field(
-        None, description="current-loop time constant: first-order lag on the command, s, ≥ 0, per joint (default 0: none)")
-    torque_constant_scale: PerJoint | None = Field(
-        None, description="applied torque / commanded torque (torque-constant error), > 0, per joint (default 1)")
-    cogging_amplitude: PerJoint | None = Field(
-        None, description="cogging torque A of A sin(N q) on the drive joint, N·m, ≥ 0, per joint (default 0: none)")
-    cogging_periods: PerJoint | None = Field(
-        None, description="cogging periods N per joint revolution, a whole number ≥ 1 where A > 0, per joint")
+    torque_limit: Torques | None = _joints(B.MAX_TORQUE, "actuator limit (ctrlrange), N·m, per joint")
+    q0: list[Annotated[float, Field(**B.MAX_ANGLE.constraints(signed=True))]] | None = Field(
+        None, min_length=2, max_length=2, description=f"initial joint angles, rad; default q_d(0); each "
+        f"{B.MAX_ANGLE.says()}")
+    timestep: float | None = Field(None, **B.MIN_TIMESTEP.constraints(), **B.MAX_TIMESTEP.constraints(),
+                                   description="physics step, s (default 0.0005); the control period must be a "
+                                   f"whole number of steps; {B.MIN_TIMESTEP.says()}, {B.MAX_TIMESTEP.says()}")
+    solreffriction: list[Annotated[float, Field(**B.MAX_TIME_CONSTANT.constraints(signed=True))]] | None = Field(
+        None, min_length=2, max_length=2, description="dry-friction constraint [time constant s, damping ratio], "
+        "every joint (default 0.001, 1; MuJoCo raises the time constant to at least 2 × timestep); each "
+        f"{B.MAX_TIME_CONSTANT.says()}")
+    solimpfriction: list[Annotated[float, Field(**B.MAX_RATIO.constraints(signed=True))]] | None = Field(
+        None, min_length=3, max_length=5, description="dry-friction impedance, MuJoCo's solimp [dmin, dmax, width, "
+        "midpoint, power] of the friction constraint, every joint: 0 < dmin, dmax < 1, width > 0, dimensionless "
+        f"(default 0.99, 0.999, 0.001, 0.5, 2); each {B.MAX_RATIO.says()}")
+    noslip_iterations: int | None = bounded(B.MAX_NOSLIP_ITERATIONS, None, "MuJoCo's noslip post-solver iterations "
+                                            "on the friction constraints (default 0: off)", ge=0)
+    stiffness: Stiffnesses | None = _joints(
+        B.MAX_STIFFNESS, "drive stiffness k between rotor and link, N·m/rad, > 0, per joint (a two-mass joint; "
+        "default none: rigid)")
+    joint_damping: Dampings | None = _joints(
+        B.MAX_DAMPING, "drive damping c between rotor and link, N·m·s/rad, ≥ 0, per joint (needs stiffness; "
+        "default 0)")
+    backlash: Backlashes | None = _joints(
+        B.MAX_BACKLASH, "backlash dead band b of the drive, rad, ≥ 0, per joint (needs stiffness; default 0)")
+    actuator_tau_s: TimeConstants | None = _joints(
+        B.MAX_TIME_CONSTANT, "current-loop time constant: first-order lag on the command, s, ≥ 0, per joint "
+        "(default 0: none)")
+    torque_constant_scale: Ratios | None = _joints(
+        B.MAX_RATIO, "applied torque / commanded torque (torque-constant error), > 0, per joint (default 1)")
+    cogging_amplitude: Torques | None = _joints(
+        B.MAX_TORQUE, "cogging torque A of A sin(N q) on the drive joint, N·m, ≥ 0, per joint (default 0: none)")
+    cogging_periods: CoggingPeriods | None = _joints(
+        B.MAX_COGGING_PERIODS, "cogging periods N per joint revolution, a whole number ≥ 1 where A > 0, per joint")
 
 
 class Nominal(_ModelKeys):
@@ -161,12 +203,12 @@ class Trajectory(_Section):
 class Encoder(_Section):
     """Encoder emulation (defaults: pantilt_mj.sensing.encoder.EncoderConfig)."""
 
-    counts_per_rev: int | None = Field(None, gt=0, description="counts per revolution "
-                                       f"(default {_default(EncoderConfig, 'counts_per_rev')})")
-    noise_counts: float | None = Field(None, ge=0, description="std of additive Gaussian noise, counts "
-                                       f"(default {_default(EncoderConfig, 'noise_counts')})")
-    latency_samples: int | None = Field(None, ge=0, description="delay, control ticks "
-                                         f"(default {_default(EncoderConfig, 'latency_samples')})")
+    counts_per_rev: int | None = bounded(B.MAX_COUNTS_PER_REV, None, "counts per revolution "
+                                         f"(default {_default(EncoderConfig, 'counts_per_rev')})", gt=0)
+    noise_counts: float | None = bounded(B.MAX_NOISE_COUNTS, None, "std of additive Gaussian noise, counts "
+                                         f"(default {_default(EncoderConfig, 'noise_counts')})", ge=0)
+    latency_samples: int | None = bounded(B.MAX_DELAY_TICKS, None, "delay, control ticks "
+                                          f"(default {_default(EncoderConfig, 'latency_samples')})", ge=0)
     side: Literal["motor", "link"] | None = Field(
         None, description="which angle the encoder reads: 'motor' (the rotor; default on a compliant plant) or 'link' (default on a rigid one, where both are the same)")
 
@@ -174,12 +216,18 @@ class Encoder(_Section):
 class Observer(_Section):
     """Cascaded high-gain observer, eq (1)-(4) (defaults: pantilt_mj.sensing.observer.ObserverConfig)."""
 
-    beta1: float | None = Field(None, gt=0, description=f"eq (2) (default {_default(ObserverConfig, 'beta1')})")
-    beta2: float | None = Field(None, gt=0, description=f"eq (2) (default {_default(ObserverConfig, 'beta2')})")
-    beta3: float | None = Field(None, gt=0, description=f"eq (4) (default {_default(ObserverConfig, 'beta3')})")
-    beta4: float | None = Field(None, gt=0, description=f"eq (4) (default {_default(ObserverConfig, 'beta4')})")
-    eps1: float | None = Field(None, gt=0, description=f"eq (2), s (default {_default(ObserverConfig, 'eps1')})")
-    eps2: float | None = Field(None, gt=0, description=f"eq (4), s (default {_default(ObserverConfig, 'eps2')})")
+    beta1: float | None = bounded(B.MAX_OBSERVER_GAIN, None, f"eq (2) (default {_default(ObserverConfig, 'beta1')})",
+                                gt=0)
+    beta2: float | None = bounded(B.MAX_OBSERVER_GAIN, None, f"eq (2) (default {_default(ObserverConfig, 'beta2')})",
+                                gt=0)
+    beta3: float | None = bounded(B.MAX_OBSERVER_GAIN, None, f"eq (4) (default {_default(ObserverConfig, 'beta3')})",
+                                gt=0)
+    beta4: float | None = bounded(B.MAX_OBSERVER_GAIN, None, f"eq (4) (default {_default(ObserverConfig, 'beta4')})",
+                                gt=0)
+    eps1: float | None = bounded(B.MAX_TIME_CONSTANT, None,
+                               f"eq (2), s (default {_default(ObserverConfig, 'eps1')})", gt=0)
+    eps2: float | None = bounded(B.MAX_TIME_CONSTANT, None,
+                               f"eq (4), s (default {_default(ObserverConfig, 'eps2')})", gt=0)
 
 
 class Sensing(_Section):
@@ -188,12 +236,31 @@ class Sensing(_Section):
 
     acceleration: Literal["observer", "sensor"] = Field(
         "observer", description="'observer': the CHGO's q̂̈ (eq 4); 'sensor': MuJoCo's joint acceleration after "
-                                "each physics step through the model below (q̂, q̂̇ still from the observer)")
-    noise_density: float | None = Field(None, ge=0, description="sensor white noise, rad/s²/√Hz (default 0)")
-    bias: float | None = Field(None, description="sensor bias, rad/s² (default 0)")
-    bandwidth_hz: float | None = Field(None, gt=0, description="first-order lag's corner, Hz (default: unlimited)")
-    latency_ticks: int | None = Field(None, ge=1, description="control ticks (default 1: the last physics step's q̈)")
-    quantisation: float | None = Field(None, ge=0, description="rad/s² per step (default 0: none)")
+                                "each physics step through the model below (q̂, q̂̇ still from the observer); the "
+                                "other keys apply to the sensor only: with 'observer', one set to anything but "
+                                "its default is an error")
+    noise_density: float | None = bounded(B.MAX_NOISE_DENSITY, None, "sensor white noise, rad/s²/√Hz (default 0)",
+                                          ge=0)
+    bias: float | None = bounded(B.MAX_ACCELERATION, None, "sensor bias, rad/s² (default 0)", signed=True)
+    bandwidth_hz: float | None = bounded(B.MAX_FREQUENCY, None, "first-order lag's corner, Hz (default: unlimited)",
+                                         gt=0)
+    latency_ticks: int | None = bounded(B.MAX_DELAY_TICKS, None, "control ticks (default 1: the last physics "
+                                        "step's q̈)", ge=1)
+    quantisation: float | None = bounded(B.MAX_ACCELERATION, None, "rad/s² per step (default 0: none)", ge=0)
+
+    @model_validator(mode="after")
+    def _sensor_keys(self) -> "Sensing":
+        """A sensor key that would change the sensor, under ``acceleration = "observer"``: an error (it would do
+        nothing). One set to its default (what the ideal sensor has: a file written out in full, swept over both
+        sources) does nothing either way and passes."""
+        if self.acceleration == "sensor":
+            return self
+        for key in sorted(self.model_fields_set - {"acceleration"}):
+            value = getattr(self, key)
+            if value is not None and value != AccelSensorConfig.__dataclass_fields__[key].default:
+                raise ValueError(f"@{key}: applies to the sensor only (acceleration = \"sensor\"); with "
+                                 f"acceleration = \"observer\" it does nothing, got {value!r}")
+        return self
 
     def config_kwargs(self) -> dict[str, object]:
         """The keys set, as :class:`pantilt_mj.sensing.accel.AccelSensorConfig` arguments."""
@@ -208,25 +275,27 @@ class Controller(_Section):
     kind: str = Field("hybrid", description="hybrid (the paper's law), repetitive, pd, pid, computed_torque, "
                       "adaptive, dob, afb_classic, or a user's controller 'package.module:Name' (found beside the "
                       "scenario file or installed)")
-    Kp: PerJoint | None = Field(None, description="baselines: proportional gain, N·m/rad (default Kd·Gamma1)")
-    Kd: PerJoint | None = Field(None, description="baselines: derivative gain, N·m·s/rad (default Lambda + "
-                                "kappa·delta0² + K1)")
-    Ki: PerJoint | None = Field(None, description="pid: integral gain, N·m/(rad·s) (default Kd·Gamma2)")
-    Ka: PerJoint | None = Field(None, description="afb_classic: acceleration feedback gain, kg·m² (default J_n, "
-                                "the nominal inertia at q = 0)")
+    Kp: CtrlGains | None = _joints(B.MAX_CONTROLLER_NUMBER, "baselines: proportional gain, N·m/rad "
+                                   "(default Kd·Gamma1)")
+    Kd: CtrlGains | None = _joints(B.MAX_CONTROLLER_NUMBER, "baselines: derivative gain, N·m·s/rad (default "
+                                   "Lambda + kappa·delta0² + K1)")
+    Ki: CtrlGains | None = _joints(B.MAX_CONTROLLER_NUMBER, "pid: integral gain, N·m/(rad·s) (default Kd·Gamma2)")
+    Ka: CtrlGains | None = _joints(B.MAX_CONTROLLER_NUMBER, "afb_classic: acceleration feedback gain, kg·m² "
+                                   "(default J_n, the nominal inertia at q = 0)")
     afb_compensated: bool = Field(True, description="afb_classic: the compensated form τ = (J_n + K_a) a_ref − K_a q̂̈ "
                                   "+ Ĝ + F̂, a_ref = q̈_d + (Kd ė + Kp e)/J_n (default true); false: the "
                                   "uncompensated PD + Ĝ + K_a (q̈_d − q̂̈)")
-    model_scale: float = Field(1.0, gt=0, description="the controller's model is [nominal]'s parameters (masses, "
-                               "inertias, friction) times this factor (model error on top of [nominal]; default 1)")
+    model_scale: float = bounded(B.MAX_RATIO, 1.0, "the controller's model is [nominal]'s parameters (masses, "
+                                 "inertias, friction) times this factor (model error on top of [nominal]; "
+                                 "default 1)", gt=0)
     gravity_compensation: bool = Field(True, description="pd, afb_classic, adaptive: add Ĝ(q̂) of the nominal "
                                        "model (default true)")
     adaptive_regressor: Literal["property4", "full"] = Field(
         "property4", description="adaptive: Slotine-Li's regressor, Property 4's [diag(q̈_r) diag(sgn q̇_r)] with "
         "Φ̂(0) = 0 and Ĝ from the nominal model, or the full eq (5)-(6) regressor (9 identifiable parameters, "
         "Φ̂(0) the nominal model's)")
-    dob_time_constant: float | None = Field(None, gt=0, description="dob: time constant of the Q-filter on the "
-                                            "disturbance estimate, s (default 2·observer.eps2)")
+    dob_time_constant: float | None = bounded(B.MAX_TIME_CONSTANT, None, "dob: time constant of the Q-filter on "
+                                              "the disturbance estimate, s (default 2·observer.eps2)", gt=0)
     params: dict[str, object] | None = Field(None, description="a user's controller: its own table, passed as "
                                              "ControllerContext.params")
 
@@ -239,22 +308,25 @@ class Controller(_Section):
             return v
         raise ValueError(f"must be one of {', '.join(KINDS)} or 'package.module:Name'")
 
-    Gamma1: Gain | None = Field(None, description=f"eq (14), 1/s (default {_law('Gamma1')})")
-    Gamma2: Gain | None = Field(None, description=f"eq (14), 1/s² (default {_law('Gamma2')})")
-    Lambda: Gain | None = Field(None, description=f"eq (21), N·m·s/rad (default {_law('Lambda')})")
-    K1: Gain | None = Field(None, description=f"eq (22), N·m·s/rad (default {_law('K1')})")
-    K2: Gain | None = Field(None, description=f"eq (22), N·m·s²/rad (default {_law('K2')})")
-    Upsilon: Gain | None = Field(None, description=f"eq (24), J entries then Fs entries (default {_law('Upsilon')})")
-    kappa: float | None = Field(None, ge=0, description=f"eq (21) (default {_law('kappa')})")
-    delta0: float | None = Field(None, ge=0, description=f"δ(s) = δ0 + δ1 s of eq (21) (default {_law('delta0')})")
-    delta1: float | None = Field(None, ge=0, description=f"(default {_law('delta1')})")
+    Gamma1: Gain | None = Field(None, description=f"eq (14), 1/s (default {_law('Gamma1')}); each entry {_CTRL}")
+    Gamma2: Gain | None = Field(None, description=f"eq (14), 1/s² (default {_law('Gamma2')}); each entry {_CTRL}")
+    Lambda: Gain | None = Field(None, description=f"eq (21), N·m·s/rad (default {_law('Lambda')}); each entry "
+                                f"{_CTRL}")
+    K1: Gain | None = Field(None, description=f"eq (22), N·m·s/rad (default {_law('K1')}); each entry {_CTRL}")
+    K2: Gain | None = Field(None, description=f"eq (22), N·m·s²/rad (default {_law('K2')}); each entry {_CTRL}")
+    Upsilon: Gain | None = Field(None, description="eq (24), J entries then Fs entries "
+                                 f"(default {_law('Upsilon')}); each entry {_CTRL}")
+    kappa: float | None = bounded(B.MAX_CONTROLLER_NUMBER, None, f"eq (21) (default {_law('kappa')})", ge=0)
+    delta0: float | None = bounded(B.MAX_CONTROLLER_NUMBER, None,
+                                   f"δ(s) = δ0 + δ1 s of eq (21) (default {_law('delta0')})", ge=0)
+    delta1: float | None = bounded(B.MAX_CONTROLLER_NUMBER, None, f"(default {_law('delta1')})", ge=0)
     regressor: Literal["measured", "desired"] | None = Field(
         None, description="W from the observer's estimates ('measured', eq 23) or from q̇_d, q̈_d ('desired'; "
         f"default {_law('regressor')})")
     anti_windup: bool | None = Field(None, description="freeze integral, learning and adaptation while saturated "
                                        f"(default {_law('anti_windup')})")
-    phi0: list[float] | None = Field(None, min_length=4, max_length=4, description="initial Φ̂ = [J1, J2, Fs1, Fs2], kg·m² and N·m "
-                                f"(default {_law('phi0')})")
+    phi0: list[_CtrlFloat] | None = Field(None, min_length=4, max_length=4, description="initial Φ̂ = [J1, J2, "
+                                          f"Fs1, Fs2], kg·m² and N·m (default {_law('phi0')}); each entry {_CTRL}")
     acc_in_delta: bool | None = Field(None, description="ablation: the acceleration error ë enters ‖Z‖ of eq (20) "
                                       f"in κδ² of eq (21) (default {_law('acc_in_delta')}; as printed, AFB variants only)")
     adaptation_regressor: Literal["measured", "desired"] | None = Field(
@@ -264,20 +336,24 @@ class Controller(_Section):
         None, description="ablation, afb = false only: keep the inertia feedforward, Φ = [J, Fs], W = "
         "[diag(q̈_d) diag(sgn v)] with v as regressor says; no acceleration estimate anywhere "
         f"(default {_law('no_afb_feedforward')})")
-    q_filter_hz: float | None = Field(None, ge=0, description="zero-phase low-pass Q-filter on the learning memory's "
-                                      f"delayed read (eq 22), cutoff Hz; 0 = off (default {_law('q_filter_hz')}; as printed)")
+    q_filter_hz: float | None = bounded(B.MAX_FREQUENCY, None, "zero-phase low-pass Q-filter on the learning "
+                                        "memory's delayed read (eq 22), cutoff Hz; 0 = off "
+                                        f"(default {_law('q_filter_hz')}; as printed)", ge=0)
     memory_leak: float | None = Field(None, ge=0, lt=1, description="forgetting of the learning memory (eq 22): the "
                                       "stored value shrinks by the factor (1 − memory_leak) each period; 0 = off "
                                       f"(default {_law('memory_leak')})")
-    phi_min: list[float] | None = Field(None, min_length=4, max_length=4, description="projection of Φ̂ (eq 24): lower "
-                                        "bounds [J1, J2, Fs1, Fs2], kg·m² and N·m (default unbounded)")
-    phi_max: list[float] | None = Field(None, min_length=4, max_length=4, description="upper bounds of Φ̂, as phi_min "
-                                        "(default unbounded)")
-    alpha: Literal["auto"] | Annotated[list[float], Field(min_length=2, max_length=2)] = Field(
-        "auto", description="eq (18) bounds, N·m; 'auto' derives them from the plant (pantilt_mj.plant.dynamics.alpha_bounds)")
-    alpha_margin: float = Field(1.5, ge=1, description="margin over max|ϑ| for alpha = 'auto'")
-    period: Literal["trajectory"] | Annotated[float, Field(gt=0)] = Field(
-        "trajectory", description="the controller's T, s; 'trajectory' uses the trajectory's period")
+    phi_min: list[_CtrlFloat] | None = Field(None, min_length=4, max_length=4, description="projection of Φ̂ "
+                                        "(eq 24): lower bounds [J1, J2, Fs1, Fs2], kg·m² and N·m (default "
+                                        f"unbounded); each entry {_CTRL}")
+    phi_max: list[_CtrlFloat] | None = Field(None, min_length=4, max_length=4, description="upper bounds of "
+                                             "Φ̂, as phi_min (default unbounded)")
+    alpha: Literal["auto"] | Annotated[list[_CtrlFloat], Field(min_length=2, max_length=2)] = Field(
+        "auto", description="eq (18) bounds, N·m; 'auto' derives them from the plant "
+        f"(pantilt_mj.plant.dynamics.alpha_bounds); each entry {_CTRL}")
+    alpha_margin: float = bounded(B.MAX_RATIO, 1.5, "margin over max|ϑ| for alpha = 'auto'", ge=1)
+    period: Literal["trajectory"] | Annotated[float, Field(gt=0, le=B.MAX_DURATION.limit)] = Field(
+        "trajectory", description="the controller's T, s; 'trajectory' uses the trajectory's period; "
+        f"{B.MAX_DURATION.says()}")
 
     @field_validator("Gamma1", "Gamma2", "Lambda", "K1", "K2", "Upsilon")
     @classmethod
@@ -567,6 +643,12 @@ def _problems(err: ValidationError) -> list[str]:
     for e in errors:
         if not (e["type"] == "missing" and tuple(_loc(e)) in meant):
             groups.setdefault(tuple(_loc(e)), []).append(e)
+    # a union's alternative that does not fit at a key (a per-joint table is not a list), beside the one that
+    # fits and fails inside it (its entry is too large): say only the inner problem
+    inner = [loc for loc in groups if any(other[:len(loc)] == loc and other != loc for other in groups)]
+    for loc in inner:
+        if all(e["type"] in _ALTERNATIVE for e in groups[loc]):
+            del groups[loc]
     return [_problem(same) for same in groups.values()]
 
 
@@ -614,13 +696,25 @@ def scenario_from_dict(raw: dict, path: Path, text: str = "", origins: dict[str,
     ``origins``: dotted key → the file that set it (an extending file's, :func:`read_table`), named in errors."""
     origins = origins or {}
     try:
-        return _validated(raw, path, text, origins)
+        return _validated(_plain(raw), path, text, origins)
     except ScenarioError as exc:
         body = str(exc).removeprefix(f"{path}: ")
         f = origin_of(origins, body.partition(": ")[0], path)
         if f == path:
             raise
         raise ScenarioError(f"{f}: {body}", *exc.args[1:]) from None
+
+
+def _plain(v: object) -> object:
+    """A table as TOML would give it: numpy scalars as Python numbers, tuples as lists (the schema is strict; a
+    sweep or a tuner builds tables in code). Anything else as it is: a string stays a string."""
+    if isinstance(v, dict):
+        return {k: _plain(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_plain(x) for x in v]
+    if isinstance(v, np.generic):
+        return v.item()
+    return v
 
 
 def _validated(raw: dict, path: Path, text: str, origins: dict[str, Path]) -> Scenario:

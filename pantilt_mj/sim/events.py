@@ -73,6 +73,9 @@ from typing import TYPE_CHECKING, Annotated, ClassVar, Literal, Union, get_args
 import numpy as np
 from pydantic import AliasChoices, BaseModel, ConfigDict, Field, model_validator
 
+from .. import bounds as B
+from ..bounds import bounded
+
 if TYPE_CHECKING:  # pragma: no cover
     from ..plant.model import Plant
     from ..sensing.encoder import Encoder
@@ -98,7 +101,10 @@ def located(key: str, text: str) -> ValueError:
 
 
 class _EventBase(BaseModel):
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, validate_default=True)
+    """An ``[[events]]`` table: strict numbers (never a string or a bool; an integer is fine for a float), each
+    bounded (:mod:`pantilt_mj.bounds`; its times by the run)."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, validate_default=True, strict=True)
 
     # The key is `at` (the trajectory's `start` is its start-up envelope); `start` stays accepted.
     start: float = Field(ge=0, validation_alias=AliasChoices("at", "start"),
@@ -206,7 +212,8 @@ class _PlantChange(_Change):
 
 class _JointParamChange(_PlantChange):
     joint: Joint = Field(description="the joint")
-    scale: float | None = Field(None, ge=0, description="new value as a multiple of the nominal value (give value or scale)")
+    scale: float | None = bounded(B.MAX_RATIO, None, "new value as a multiple of the nominal value (give value or "
+                                  "scale)", ge=0)
 
     _unit = ""
     _param: ClassVar[str] = ""  # the plant's parameter (Plant.PARAMS)
@@ -237,7 +244,7 @@ class MotorInertia(_JointParamChange):
     """Motor inertia J (MuJoCo dof_armature) of one joint changes; a step without end is permanent."""
 
     kind: Literal["motor_inertia"]
-    value: float | None = Field(None, ge=0, description="kg·m², new motor inertia (armature)")
+    value: float | None = bounded(B.MAX_INERTIA, None, "kg·m², new motor inertia (armature)", ge=0)
     _unit = "kg·m²"
     _param: ClassVar[str] = "J"
 
@@ -246,7 +253,7 @@ class StaticFriction(_JointParamChange):
     """Static (dry) friction Fs (MuJoCo dof_frictionloss) of one joint changes; a step without end is permanent."""
 
     kind: Literal["static_friction"]
-    value: float | None = Field(None, ge=0, description="N·m, new static friction (frictionloss)")
+    value: float | None = bounded(B.MAX_TORQUE, None, "N·m, new static friction (frictionloss)", ge=0)
     _unit = "N·m"
     _param: ClassVar[str] = "Fs"
 
@@ -255,7 +262,7 @@ class ViscousFriction(_JointParamChange):
     """Viscous friction Fv (MuJoCo dof_damping) of one joint changes; a step without end is permanent."""
 
     kind: Literal["viscous_friction"]
-    value: float | None = Field(None, ge=0, description="N·m·s/rad, new viscous friction (damping)")
+    value: float | None = bounded(B.MAX_DAMPING, None, "N·m·s/rad, new viscous friction (damping)", ge=0)
     _unit = "N·m·s/rad"
     _param: ClassVar[str] = "Fv"
 
@@ -265,7 +272,8 @@ class Payload(_PlantChange):
     inertia change together (parallel axes); a step without end is permanent."""
 
     kind: Literal["payload"]
-    mass: float = Field(gt=0, description="kg, point mass added at the tilt rod's tip (distance l2 from the pivot)")
+    mass: float = bounded(B.MAX_MASS, ..., "kg, point mass added at the tilt rod's tip (distance l2 from the pivot)",
+                          gt=0)
 
     def resource(self) -> tuple[str, ...]:
         return ("payload",)
@@ -305,11 +313,12 @@ class TorqueSine(_Torque):
     """A sinusoidal external torque: amplitude · sin(2π t / period + phase), t the run time; end default: the run's end."""
 
     kind: Literal["torque_sine"]
-    amplitude: float = Field(description="N·m")
-    period: Literal["trajectory"] | Annotated[float, Field(gt=0)] = Field(
-        "trajectory", description="s; 'trajectory': the desired trajectory's period (2π s for eq 42)")
-    frequency: float | None = Field(None, gt=0, description="Hz, in place of period (period = 1 / frequency)")
-    phase: float = Field(0.0, description="rad")
+    amplitude: float = bounded(B.MAX_TORQUE, ..., "N·m", signed=True)
+    period: Literal["trajectory"] | Annotated[float, Field(gt=0, le=B.MAX_DURATION.limit)] = Field(
+        "trajectory", description="s; 'trajectory': the desired trajectory's period (2π s for eq 42); "
+        f"{B.MAX_DURATION.says()}")
+    frequency: float | None = bounded(B.MAX_FREQUENCY, None, "Hz, in place of period (period = 1 / frequency)", gt=0)
+    phase: float = bounded(B.MAX_ANGLE, 0.0, "rad", signed=True)
 
     @model_validator(mode="before")
     @classmethod
@@ -337,7 +346,7 @@ class TorqueStep(_Torque):
     """A constant external torque from start; end default: the run's end."""
 
     kind: Literal["torque_step"]
-    value: float = Field(description="N·m")
+    value: float = bounded(B.MAX_TORQUE, ..., "N·m", signed=True)
 
     def torque(self, c: "_Compiler", t: np.ndarray, index: int) -> float:
         return self.value
@@ -350,8 +359,8 @@ class TorquePulse(_Torque):
     """A rectangular torque pulse of ``width`` seconds (a knock); no end key."""
 
     kind: Literal["torque_pulse"]
-    value: float = Field(description="N·m")
-    width: float = Field(gt=0, description="s, pulse length (at least one control tick is applied)")
+    value: float = bounded(B.MAX_TORQUE, ..., "N·m", signed=True)
+    width: float = bounded(B.MAX_DURATION, ..., "s, pulse length (at least one control tick is applied)", gt=0)
 
     @model_validator(mode="after")
     def _no_end(self) -> "TorquePulse":
@@ -376,8 +385,9 @@ class TorqueRandom(_Torque):
     """Band-limited Gaussian torque noise; end default: the run's end."""
 
     kind: Literal["torque_random"]
-    std: float = Field(gt=0, description="N·m, RMS over the event's window")
-    bandwidth: float = Field(gt=0, description="Hz, highest frequency kept (at most half the control rate)")
+    std: float = bounded(B.MAX_TORQUE, ..., "N·m, RMS over the event's window", gt=0)
+    bandwidth: float = bounded(B.MAX_FREQUENCY, ..., "Hz, highest frequency kept (at most half the control rate)",
+                               gt=0)
     seed: int | None = Field(None, ge=0, description="seed of this event's draw (default: from simulation.seed and the event's index)")
 
     def torque(self, c: "_Compiler", t: np.ndarray, index: int) -> np.ndarray:
@@ -393,8 +403,8 @@ class TorqueStepTrain(_Torque):
     instead of 0), e.g. a periodic knock or a load switched on and off; end default: the run's end."""
 
     kind: Literal["torque_step_train"]
-    value: float = Field(description="N·m, the step's height")
-    period: float = Field(gt=0, description="s, from one step's rise to the next")
+    value: float = bounded(B.MAX_TORQUE, ..., "N·m, the step's height", signed=True)
+    period: float = bounded(B.MAX_DURATION, ..., "s, from one step's rise to the next", gt=0)
     duty: float = Field(0.5, gt=0, lt=1, description="fraction of each period at value")
     bipolar: bool = Field(False, description="between the steps −value rather than 0 (a square wave of ±value)")
 
@@ -436,7 +446,8 @@ class EncoderGlitch(_EncoderFault):
     """A wrong-count burst: ``counts`` added to both joints' counts; end default: one control tick."""
 
     kind: Literal["encoder_glitch"]
-    counts: int = Field(description="counts added to the count (nonzero; 2π/counts_per_rev rad each)")
+    counts: int = bounded(B.MAX_GLITCH_COUNTS, ..., "counts added to the count (nonzero; 2π/counts_per_rev rad "
+                          "each)", signed=True)
     _setting: ClassVar[str] = "offset_counts"
 
     def target(self, nominal: float) -> float:
@@ -459,7 +470,8 @@ class EncoderNoise(_EncoderFault):
     """A noise burst: the encoder's noise std becomes ``noise_counts``; end default: the run's end."""
 
     kind: Literal["encoder_noise"]
-    noise_counts: float = Field(ge=0, description="counts, std of the additive Gaussian noise during the event")
+    noise_counts: float = bounded(B.MAX_NOISE_COUNTS, ..., "counts, std of the additive Gaussian noise during the "
+                                  "event", ge=0)
     _setting: ClassVar[str] = "noise_counts"
 
     def target(self, nominal: float) -> float:
@@ -473,7 +485,7 @@ class EncoderResolution(_EncoderFault):
     """The encoder's resolution changes; permanent without end."""
 
     kind: Literal["encoder_resolution"]
-    counts_per_rev: int = Field(gt=0, description="counts per revolution during the event")
+    counts_per_rev: int = bounded(B.MAX_COUNTS_PER_REV, ..., "counts per revolution during the event", gt=0)
     _setting: ClassVar[str] = "counts_per_rev"
 
     def target(self, nominal: float) -> float:
@@ -489,8 +501,8 @@ class TorqueLimit(_Change):
 
     kind: Literal["torque_limit"]
     joint: Joint = Field(description="the joint")
-    value: float | None = Field(None, gt=0, description="N·m, the limit during the event (give value or scale)")
-    scale: float | None = Field(None, gt=0, description="the limit as a multiple of the nominal one")
+    value: float | None = bounded(B.MAX_TORQUE, None, "N·m, the limit during the event (give value or scale)", gt=0)
+    scale: float | None = bounded(B.MAX_RATIO, None, "the limit as a multiple of the nominal one", gt=0)
 
     @model_validator(mode="after")
     def _one_of(self) -> "TorqueLimit":
