@@ -643,13 +643,23 @@ def _problems(err: ValidationError) -> list[str]:
     for e in errors:
         if not (e["type"] == "missing" and tuple(_loc(e)) in meant):
             groups.setdefault(tuple(_loc(e)), []).append(e)
-    # a union's alternative that does not fit at a key (a per-joint table is not a list), beside the one that
-    # fits and fails inside it (its entry is too large): say only the inner problem
-    inner = [loc for loc in groups if any(other[:len(loc)] == loc and other != loc for other in groups)]
-    for loc in inner:
-        if all(e["type"] in _ALTERNATIVE for e in groups[loc]):
+    # a union's alternative that does not fit (a per-joint table is not a list, a gain's entry not a matrix row),
+    # beside the one that fits and fails inside it (its entry is too large): say only that problem
+    specific = {_union_root(e) for same in groups.values() for e in same if e["type"] not in _ALTERNATIVE}
+    for loc in list(groups):
+        if all(e["type"] in _ALTERNATIVE for e in groups[loc]) and (
+                any(other[:len(loc)] == loc and other != loc for other in groups)
+                or all(_union_root(e) is not None and _union_root(e) in specific for e in groups[loc])):
             del groups[loc]
     return [_problem(same) for same in groups.values()]
+
+
+def _union_root(e: dict) -> tuple | None:
+    """The key holding the union whose alternative ``e`` is an error of (None: not in a union)."""
+    for i, x in enumerate(e["loc"]):
+        if i > 0 and str(x).startswith(_UNION_TAGS):
+            return tuple(str(p) for p in e["loc"][:i])
+    return None
 
 
 def _problem(same: list[dict]) -> str:
