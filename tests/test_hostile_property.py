@@ -24,6 +24,17 @@ SETTINGS = settings(max_examples=40, deadline=None, derandomize=True, database=N
 scalars = st.one_of(st.floats(-100, 100), st.sampled_from([math.nan, math.inf, -math.inf, 0.0, 1e-9]),
                     st.integers(-10, 2000), st.booleans(), st.text(max_size=12))
 values = st.one_of(scalars, st.lists(scalars, max_size=4))
+# a sensor key's value: huge ints (up to TOML's int64), strings of numbers, non-finite and absurd floats
+# (strings of printable ASCII: what TOML writes as is, so the error is the schema's, not a TOML syntax error)
+sensor_values = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(-2**63, 2**63 - 1),
+                          st.sampled_from([0, 1, 2, 10**9, 2**63 - 1, 0.0, 0.01, 1e300, -1e300, math.nan]),
+                          st.booleans(), st.integers(0, 5).map(str), st.floats(0, 10).map(repr),
+                          st.text(st.characters(min_codepoint=32, max_codepoint=126), max_size=8))
+SENSOR_KEYS = ["noise_density", "bias", "bandwidth_hz", "latency_ticks", "quantisation"]
+sensing_sections = st.fixed_dictionaries(
+    {}, optional={"acceleration": st.sampled_from(["observer", "sensor", "sensor", "mems", 1])}).flatmap(
+    lambda head: st.dictionaries(st.sampled_from(SENSOR_KEYS + ["bogus"]), sensor_values, max_size=4).map(
+        lambda keys: {**head, **keys}))
 names = st.one_of(st.sampled_from(["afb", "no_afb", "x", "../x", "/abs", ".h", "a b", ""]), st.text(max_size=70))
 
 
@@ -37,6 +48,7 @@ scenario_docs = st.fixed_dictionaries({}, optional={
     "simulation": _section(["duration", "control_rate", "seed", "compute_delay_ticks", "engine"]),
     "plant": _section(["J", "Fs", "Fv", "m1", "m2", "timestep", "stiffness", "backlash", "model"]),
     "encoder": _section(["counts_per_rev", "noise_counts", "side"]),
+    "sensing": sensing_sections,
     "observer": _section(["eps1", "eps2", "alpha1", "alpha2"]),
     "controller": st.dictionaries(st.sampled_from(["kind", "Gamma1", "kappa", "Lambda", "period"]),
                                   st.one_of(values, st.sampled_from(["pd", "hybrid", "mod:C", "this:x", "os:path"])),
@@ -75,6 +87,22 @@ def test_validate_of_any_scenario_document_is_ok_or_one_line(doc, tmp_path, caps
     assert main(["validate", str(f)]) in (0, 2)
     err = capsys.readouterr().err  # validate lists every problem of a file, one line each
     assert "Traceback" not in err and all(line.startswith("error: ") for line in err.splitlines()), err
+
+
+@SETTINGS
+@given(sensing=sensing_sections)
+def test_validate_of_any_sensing_section_is_ok_or_one_line(sensing, tmp_path, capsys):
+    """A [sensing] section of random sensor keys (huge ints, strings, non-finite floats): exit 0, or exit 2 and
+    one line per problem, each naming a sensing key (validate lists every problem of a file); never a traceback,
+    never an allocation the size of a hostile latency."""
+    f = tmp_path / "s.toml"
+    f.write_text(_toml({"sensing": sensing, "simulation": {"duration": 0.2}}))
+    code = main(["validate", str(f)])
+    err = capsys.readouterr().err
+    assert code in (0, 2) and "Traceback" not in err, err
+    lines = err.splitlines()
+    assert (code == 0) == (lines == []), err
+    assert all(line.startswith(f"error: {f}: sensing") for line in lines), err
 
 
 sweep_docs = st.fixed_dictionaries({"base": st.just(str(PAPER))}, optional={
