@@ -17,6 +17,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from .. import bounds
 from ..errors import UserError
 from ..names import shown
 from ..output.files import DEFAULT_CONNECT_TIMEOUT, Outputs
@@ -86,7 +87,7 @@ ANALYSIS_SECONDS = flag_type(float_where(lambda v: 0 < v <= MAX_ANALYSIS_S),
                              f"a positive number of seconds up to {MAX_ANALYSIS_S:g}")
 MAX_PIXELS = 8192  # a screenshot's side
 PIXELS = flag_type(int_at_least(1, MAX_PIXELS), f"a whole number of pixels from 1 to {MAX_PIXELS}")
-MAX_DELAY_TICKS = 1000  # as simulation.compute_delay_ticks allows
+MAX_DELAY_TICKS = int(bounds.MAX_DELAY_TICKS.limit)  # as simulation.compute_delay_ticks allows
 DELAY_TICKS = flag_type(int_at_least(0, MAX_DELAY_TICKS), f"a non-negative integer up to {MAX_DELAY_TICKS}")
 
 
