@@ -1,6 +1,7 @@
 """Long runs in bounded memory (issue 21): a windowed run gives the whole-record metrics, durations are
 bounded, the chatter estimate of a long run."""
 import json
+import resource
 import math
 import signal
 import subprocess
@@ -129,20 +130,25 @@ def test_connect_to_no_viewer_gives_up_within_the_timeout_in_one_line(tmp_path):
 @pytest.mark.slow
 def test_a_huge_duration_is_refused_with_a_recording_and_runs_in_bounded_memory_without(tmp_path):
     out = tmp_path / "o"
-    p = subprocess.run([*CLI, "run", str(PAPER), "--duration", "1e12", "--out", str(out)],
-                       capture_output=True, text=True, timeout=120)
+    def a_gigabyte() -> None:  # the room the run's recording may have (a file size limit: any disk is too big)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (10**9, 10**9))
+
+    p = subprocess.run([*CLI, "run", str(PAPER), "--duration", "1e5", "--out", str(out)],
+                       capture_output=True, text=True, timeout=120, preexec_fn=a_gigabyte)
     assert p.returncode == 2, p.stderr
     lines = p.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("error: --duration: a 1e+12 s recording"), p.stderr
+    assert len(lines) == 1 and lines[0].startswith("error: --duration: a 100000 s recording"), p.stderr
     assert not out.exists()
-    p = subprocess.run([*CLI, "run", str(PAPER), "--duration", "1e13", "--no-record", "--out", str(out)],
+    p = subprocess.run([*CLI, "run", str(PAPER), "--duration", "1e12", "--no-record", "--out", str(out)],
                        capture_output=True, text=True, timeout=120)
-    assert p.returncode == 2 and "2**53" in p.stderr and not out.exists(), p.stderr
-    # without a recording it starts (the estimate line comes first), and Ctrl-C stops it with partial results
-    p = subprocess.Popen([*CLI, "run", str(PAPER), "--duration", "1e12", "--no-record", "--out", str(out)],
+    assert p.returncode == 2 and "1e+12 s is 1e+15 control ticks at 1000 Hz; a run must be at most" in p.stderr
+    assert not out.exists(), p.stderr
+    # without a recording the longest run allowed (28 h) starts (the estimate line comes first), and Ctrl-C
+    # stops it with partial results
+    p = subprocess.Popen([*CLI, "run", str(PAPER), "--duration", "1e5", "--no-record", "--out", str(out)],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     first = p.stderr.readline()
-    assert "1e+12 s simulated" in first and "years" in first, first
+    assert "100000 s simulated" in first, first
     time.sleep(8.0)
     assert p.poll() is None
     p.send_signal(signal.SIGINT)

@@ -22,6 +22,7 @@ from ..errors import UserError
 from ..names import shown
 from ..output.files import DEFAULT_CONNECT_TIMEOUT, Outputs
 from ..output.lock import Lock
+from ..output.report import run_meta
 from ..sweep import SCHEDULER_TIMEOUT_S, capped
 from . import EXIT_INTERRUPTED
 
@@ -213,11 +214,10 @@ def check_duration(args: argparse.Namespace, sc) -> None:  # noqa: ANN001
     """--duration must cover at least one control tick of the scenario, and at most what a run may hold."""
     from ..scenario.schema import run_ticks_problem
 
-    if args.duration is not None and args.duration * sc.simulation.control_rate < 1:
-        raise UserError(f"--duration: shorter than one control tick ({1 / sc.simulation.control_rate:g} s) "
-                        f"of {sc.path}, got {args.duration:g}")
-    problem = run_ticks_problem(args.duration, sc.simulation.control_rate) if args.duration is not None else ""
-    if problem:
+    rate = sc.simulation.control_rate
+    if args.duration is not None and (problem := f"shorter than one control tick ({1 / rate:g} s), got "
+                                      f"{args.duration:g}" if args.duration * rate < 1
+                                      else run_ticks_problem(args.duration, rate)):
         raise UserError(f"--duration: {problem} (of {sc.path})")
 
 
@@ -283,13 +283,6 @@ def print_status(name: str, variant: str, metrics: dict) -> None:
     print(status_line(name, variant, metrics), file=sys.stdout if completed else sys.stderr)
 
 
-def run_meta(args: argparse.Namespace, sc, variant: str) -> dict[str, object]:  # noqa: ANN001
-    """What a recording and a record file say of their run (:func:`pantilt_mj.output.report.run_meta`)."""
-    from ..output.report import run_meta as meta
-
-    return meta(sc, variant, args.seed)
-
-
 def record_signals(sc, variant: str, loops: dict) -> tuple:  # noqa: ANN001
     """The signals ``variant``'s controller records: a user's from its loop (preflight built it), a built-in
     kind's as it declares them."""
@@ -305,7 +298,7 @@ def record_file_on(args: argparse.Namespace, sc) -> bool:  # noqa: ANN001
 
 def record_file_meta(args: argparse.Namespace, sc, variant: str) -> dict[str, object]:  # noqa: ANN001
     """The run metadata of ``variant``'s record file: :func:`run_meta` and the control period dt (s)."""
-    return {**run_meta(args, sc, variant), "dt": repr(1.0 / sc.simulation.control_rate)}
+    return {**run_meta(sc, variant, args.seed), "dt": repr(1.0 / sc.simulation.control_rate)}
 
 
 def record_file(args: argparse.Namespace, sc, outputs: Outputs, path: Path, variant: str,  # noqa: ANN001
@@ -341,7 +334,7 @@ def recorder(args: argparse.Namespace, sc, outputs: Outputs, path: Path, roots: 
     true = read_params(model)
     live = getattr(args, "live", False)
     connect = getattr(args, "connect", None)
-    meta = run_meta(args, sc, variant or ",".join(roots))
+    meta = run_meta(sc, variant or ",".join(roots), args.seed)
     rec = Recorder(outputs.stage(path), model, roots=roots, meta=meta,
                    true_params={"J": _np.asarray(true.J), "Fs": _np.asarray(true.Fs)},
                    spawn=live, connect=connect, target=path,

@@ -109,8 +109,8 @@ def run_ticks_problem(duration: float, control_rate: float) -> str:
     ticks = duration * control_rate
     if ticks <= B.MAX_RUN_TICKS.limit:
         return ""
-    return (f"{ticks:.3g} control ticks at {control_rate:g} Hz; duration × control_rate must be "
-            f"{B.MAX_RUN_TICKS.says()}, got {duration:g}")
+    return (f"{duration:g} s is {ticks:.3g} control ticks at {control_rate:g} Hz; a run must be "
+            f"{B.MAX_RUN_TICKS.says()}")
 
 
 class Recording(_Section):
