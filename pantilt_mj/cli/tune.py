@@ -8,8 +8,8 @@ import sys
 from pathlib import Path
 
 from ..errors import UserError
-from .common import (EXIT_INTERRUPTED, POSITIVE_INT, SECONDS, SEED, add_command, cluster_flags, cluster_size,
-                     flag_type, float_where, load, progress_flag)
+from .common import (EXIT_INTERRUPTED, POSITIVE_INT, SECONDS, add_command, cluster_flags, cluster_size, flag_type,
+                     float_where, int_at_least, load, progress_flag)
 
 __all__ = ["add_parser", "run"]
 
@@ -23,6 +23,8 @@ def _per_axis(text: str) -> list[float]:
 
 
 PER_AXIS = flag_type(_per_axis, "two positive numbers PAN,TILT (N·m)")
+MAX_SEED = 2**32 - 1  # Optuna's samplers seed numpy's RandomState: [0, 2**32)
+TUNE_SEED = flag_type(int_at_least(0, MAX_SEED), f"an integer from 0 to {MAX_SEED}")
 FRACTION = flag_type(float_where(lambda v: 0 <= v < 1), "a fraction in [0, 1)")
 
 
@@ -50,7 +52,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     s.add_argument("--duration", type=SECONDS, metavar="S", help="run length, simulated s (default the scenario's)")
     s.add_argument("--sampler", choices=("tpe", "cmaes"), default="tpe",
                    help="Optuna's TPE with constraints (default) or CMA-ES (infeasible trials penalised)")
-    s.add_argument("--seed", type=SEED, default=0, metavar="N", help="the sampler's seed (default 0)")
+    s.add_argument("--seed", type=TUNE_SEED, metavar="N",
+                   help="the sampler's seed (default 0; with --resume: the study's, which another refuses)")
     s.add_argument("--torque-budget", type=PER_AXIS, metavar="PAN,TILT",
                    help="RMS tau budget per axis, N·m (default: compare.baseline's on the tuning set × 1.05)")
     s.add_argument("--chatter-budget", type=PER_AXIS, metavar="PAN,TILT",
@@ -58,6 +61,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     cluster_flags(s, "trial")
     s.add_argument("--out", metavar="DIR", help="study folder (default runs/tune/<scenario>_<variant>)")
     s.add_argument("--resume", action="store_true", help="add trials to the study in DIR up to --trials")
+    s.add_argument("--json", action="store_true", help="print tune.json's contents instead of the summary")
     progress_flag(s)
     return s
 
@@ -90,8 +94,6 @@ def run(args: argparse.Namespace) -> int:
         if args.duration is not None and args.duration * sc.simulation.control_rate < 1:
             raise UserError(f"--duration: shorter than one control tick of {sc.path}, got {args.duration:g}")
     out = Path(args.out) if args.out else Path("runs") / "tune" / f"{scenarios[0].name}_{args.variant}"
-    if out.exists() and not out.is_dir():
-        raise UserError(f"--out: {out} is a file, not a folder")
     tset = TuneSet(scenarios, args.variant, args.seeds, args.plant_perturbation, args.duration)
     try:
         summary = tune(tset, out, args.trials, workers=workers, scheduler=args.scheduler, resume=args.resume,
@@ -99,12 +101,29 @@ def run(args: argparse.Namespace) -> int:
                        chatter_budget=args.chatter_budget, progress=not args.no_progress, scheduler_timeout=timeout,
                        threads=threads)
     except KeyboardInterrupt:
-        print(f"interrupted: the finished trials are kept in {out / 'study.db'} (--resume continues)",
-              file=sys.stderr)
+        kept = (out / "study.db").is_file()
+        print("interrupted: " + (f"the finished trials are kept in {out / 'study.db'} (--resume continues)" if kept
+                                 else "no trial had finished; nothing was kept"), file=sys.stderr)
         return EXIT_INTERRUPTED
-    print(json.dumps(summary, indent=2))
     wrote = ["tune.json", "convergence.png"] + (["tuned.toml"] if summary["best_params"] is not None else [])
-    print("wrote " + ", ".join(str(out / w) for w in wrote))
-    if summary["best_params"] is None:
-        print("no feasible trial: no tuned.toml (raise --trials or the budgets)", file=sys.stderr)
+    if args.json:
+        print(json.dumps(summary, indent=2))
+        print("wrote " + ", ".join(str(out / w) for w in wrote))
+    else:
+        print("\n".join(summary_lines(summary, out, wrote)))
     return 0
+
+
+def summary_lines(summary: dict, out: Path, wrote: list[str]) -> list[str]:
+    """Three lines: the best feasible value (deg) and its parameters; the trials' counts; where the files are."""
+    from ..sweep.tune import STUDY_FILE, STUDY_NAME, trial_counts
+
+    if summary["best_params"] is None:
+        best = "best: no feasible trial, no tuned.toml (raise --trials or the budgets)"
+    else:
+        params = ", ".join(f"{k}={v:.4g}" for k, v in summary["best_params"].items())
+        best = f"best: mean RMS e {summary['best_value']:.4g} deg at {params}"
+    c = trial_counts(out / STUDY_FILE, STUDY_NAME)
+    counts = (f"trials: {c['complete']} complete ({c['feasible']} feasible, {c['complete'] - c['feasible']} "
+              f"infeasible), {c['pruned']} pruned, {c['failed']} failed")
+    return [best, counts, f"wrote {out}/: {', '.join(wrote)} (study: {STUDY_FILE})"]

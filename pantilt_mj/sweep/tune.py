@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import copy
 import math
+import os
 import sys
 import time
 import tomllib
@@ -35,7 +36,8 @@ import tomli_w
 
 from ..control.base import Tunable, tunables
 from ..errors import UserError
-from ..output.files import atomic_write_bytes, atomic_write_json, atomic_write_text
+from ..output.files import Outputs, create_exclusive
+from ..output.lock import Lock
 from ..plant.model import JOINTS
 from ..scenario.schema import Scenario, scenario_from_dict
 from . import SCHEDULER_TIMEOUT_S
@@ -43,8 +45,9 @@ from .engine import _Cluster, _one_line, _progress, metric_row
 from .gate import run_gated
 from .spec import perturbed_plant
 from .store import changed_module, git_commit, package_sha256
+from .tunestore import check_folder, check_space, manifest, manifest_change, read_study
 
-__all__ = ["TuneSet", "tune", "run_trial", "evaluate", "search_space", "trial_values", "score", "STUDY_FILE",
+__all__ = ["TuneSet", "tune", "trial_counts", "run_trial", "evaluate", "search_space", "trial_values", "score", "STUDY_FILE",
            "STUDY_NAME", "SAMPLERS", "FAILED_DEG", "CHATTER_FRACTION", "TORQUE_MARGIN", "CONSTRAINTS"]
 
 STUDY_FILE = "study.db"
@@ -148,8 +151,9 @@ def run_trial(task: dict) -> dict:
             sc = scenario_from_dict(table, Path(run["path"]), run["text"])
             vr = run_gated(sc, task["variant"], run["seed"], task["duration"])
             rows.append(metric_row(vr.metrics))
-        except Exception as exc:  # noqa: BLE001 - a trial that cannot run is infeasible, not a crash
+        except UserError as exc:  # a run refused (a value, a user's controller): the trial is infeasible
             rows.append({"status": "failed", "reason": _one_line(exc)})
+        # any other exception is a bug in the package: it propagates (the tune stops, exit 4)
     return {"rows": rows}
 
 
@@ -181,43 +185,41 @@ def _sampler(name: str, seed: int):  # noqa: ANN202 - an optuna sampler
 
 
 def _check_study_file(out: Path, resume: bool) -> Path:
-    """``out``'s study file, refused when it is there without --resume or missing with it."""
-    db = out / STUDY_FILE
-    if db.exists() and not resume:
-        raise UserError(f"--out: {db} exists (use --resume to add trials to it, or another --out)")
-    if resume and not db.exists():
-        raise UserError(f"--resume: no study in {out} ({STUDY_FILE} not found)")
-    return db
+    """``out``'s study file, refused when it is there without --resume or missing with it (and ``out`` when it
+    cannot hold a study: :func:`pantilt_mj.sweep.tunestore.check_folder`)."""
+    check_folder(out, resume)
+    return out / STUDY_FILE
 
 
-def _open_study(out: Path, resume: bool, sampler: str, seed: int, tset: TuneSet):  # noqa: ANN202 - optuna.Study
-    import optuna
+def _resume_checks(out: Path, attrs: dict, tset: TuneSet, sampler: str, seed: int | None,
+                   torque: list[float] | None, chatter: list[float] | None) -> tuple[int, list[float], list[float]]:
+    """A resumed study's seed and budgets, after refusing (one line) a tune that differs from what the study began
+    with (its manifest; a study of an earlier version without one: its tuning set)."""
+    stored_set = attrs.get("tuning_set")
+    if stored_set != tset.describe():
+        diff = next(k for k in tset.describe() if stored_set.get(k) != tset.describe()[k])
+        raise UserError(f"--resume: the study in {out} was tuned with {diff} = {stored_set.get(diff)!r}, "
+                        f"not {tset.describe()[diff]!r}")
+    if attrs.get("sampler") != sampler:
+        raise UserError(f"--sampler: the study in {out} uses {attrs.get('sampler')!r}")
+    have = attrs["torque_budget"], attrs["chatter_budget"]
+    for flag, given, was in (("--torque-budget", torque, have[0]), ("--chatter-budget", chatter, have[1])):
+        if given is not None and not np.allclose(given, was):
+            raise UserError(f"{flag}: the study's budget is {was}, got {given}")
+    stored = attrs.get("manifest")
+    if isinstance(stored, dict):
+        if seed is not None and stored.get("seed") != seed:
+            raise UserError(f"--seed: the study in {out} uses seed {stored.get('seed')!r}, got {seed}")
+        seed = stored.get("seed") if isinstance(stored.get("seed"), int) else 0
+        change = manifest_change(stored, manifest(tset, sampler, seed, *have))
+        if change:
+            raise UserError(f"--resume: the study in {out} began otherwise: {change} (tune into another --out)")
+    return (0 if seed is None else seed), list(have[0]), list(have[1])
 
-    db = _check_study_file(out, resume)
-    out.mkdir(parents=True, exist_ok=True)
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
-    study = optuna.create_study(study_name=STUDY_NAME, storage=f"sqlite:///{db}", load_if_exists=resume,
-                                sampler=_sampler(sampler, seed), direction="minimize")
-    if resume:
-        stored = study.user_attrs.get("tuning_set")
-        if stored != tset.describe():
-            diff = next(k for k in tset.describe() if (stored or {}).get(k) != tset.describe()[k])
-            raise UserError(f"--resume: the study in {out} was tuned with {diff} = {(stored or {}).get(diff)!r}, "
-                            f"not {tset.describe()[diff]!r}")
-        if study.user_attrs.get("sampler") != sampler:
-            raise UserError(f"--sampler: the study in {out} uses {study.user_attrs.get('sampler')!r}")
-    return study
 
-
-def _budgets(study, cl, tset: TuneSet, torque: list[float] | None,  # noqa: ANN001 - optuna.Study, _Cluster
-             chatter: list[float] | None) -> tuple[list[float], list[float]]:
-    """The study's budgets: stored on its first call (a resume must not change them), else measured/given."""
-    if "torque_budget" in study.user_attrs:
-        stored = study.user_attrs["torque_budget"], study.user_attrs["chatter_budget"]
-        for flag, given, have in (("--torque-budget", torque, stored[0]), ("--chatter-budget", chatter, stored[1])):
-            if given is not None and not np.allclose(given, have):
-                raise UserError(f"{flag}: the study's budget is {have}, got {given}")
-        return stored
+def _measure_budgets(cl, tset: TuneSet, torque: list[float] | None,  # noqa: ANN001 - _Cluster
+                     chatter: list[float] | None) -> tuple[list[float], list[float]]:
+    """A new study's budgets (N·m per axis): given, or measured on the baseline variant (module docstring)."""
     if torque is None:
         base = {sc.compare.baseline for sc in tset.scenarios}
         for sc in tset.scenarios:
@@ -233,9 +235,29 @@ def _budgets(study, cl, tset: TuneSet, torque: list[float] | None,  # noqa: ANN0
         torque = [TORQUE_MARGIN * x for x in _axis_mean(rows, "rms_tau")]
     if chatter is None:
         chatter = [CHATTER_FRACTION * x for x in torque]
-    study.set_user_attr("torque_budget", list(torque))
-    study.set_user_attr("chatter_budget", list(chatter))
     return list(torque), list(chatter)
+
+
+def _create_study(db: Path, sampler: str, seed: int):  # noqa: ANN202 - optuna.Study
+    """A new study in ``db`` (created empty by the caller: SQLite takes an empty file for an empty database)."""
+    import optuna
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    return optuna.create_study(study_name=STUDY_NAME, storage=f"sqlite:///{db}", load_if_exists=False,
+                               sampler=_sampler(sampler, seed), direction="minimize")
+
+
+def _load_study(db: Path, sampler: str, seed: int):  # noqa: ANN202 - optuna.Study
+    import optuna
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    return optuna.load_study(study_name=STUDY_NAME, storage=f"sqlite:///{db}", sampler=_sampler(sampler, seed))
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def _complete(study) -> list:  # noqa: ANN001, ANN202 - optuna.Study, FrozenTrials
@@ -244,48 +266,83 @@ def _complete(study) -> list:  # noqa: ANN001, ANN202 - optuna.Study, FrozenTria
     return study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
 
 
+def _failed_runs(t) -> bool:  # noqa: ANN001 - a FrozenTrial
+    """Whether a trial's runs were refused (a user's mistake: a key the controller rejects, a controller that
+    raised), rather than run (to completion, over budget, or diverged)."""
+    return str(t.user_attrs.get("reason", "")).startswith("failed:")
+
+
 def tune(tset: TuneSet, out: Path, trials: int, workers: int | None = None, scheduler: str | None = None,
-         resume: bool = False, sampler: str = "tpe", seed: int = 0, torque_budget: list[float] | None = None,
+         resume: bool = False, sampler: str = "tpe", seed: int | None = 0, torque_budget: list[float] | None = None,
          chatter_budget: list[float] | None = None, progress: bool = True,
          scheduler_timeout: float = SCHEDULER_TIMEOUT_S, threads: int = 1) -> dict[str, object]:
     """Run the study in ``out`` until it has ``trials`` complete trials; write the outputs; return tune.json.
     ``scheduler_timeout``: how long (s) the ``scheduler`` may take to answer; ``threads``: trials at once in
-    each LocalCluster worker process (as many trials are in flight as the cluster has threads).
+    each LocalCluster worker process (as many trials are in flight as the cluster has threads); ``seed``: the
+    sampler's (None: the resumed study's, a new study's 0).
 
-    KeyboardInterrupt propagates once the trials in flight are marked failed (the finished ones are stored).
+    Before any work the folder is checked, locked and (``resume``) its study recognised read-only and compared
+    with its manifest (:mod:`pantilt_mj.sweep.tunestore`); a new study is created once its budgets are known,
+    and removed again when no trial of it completed. Every trial that fails (each run refused) with none run:
+    a one-line UserError with the first one's reason. KeyboardInterrupt propagates once the trials in flight
+    are marked failed (the finished ones are stored).
     """
+    check_folder(out, resume)  # before anything is imported or started
+    with Lock(out, "tune study"):
+        check_folder(out, resume)  # again, now that no other tune can change it
+        db = out / STUDY_FILE
+        attrs = read_study(db, STUDY_NAME) if resume else {}
+        if resume:
+            seed, budget, chatter = _resume_checks(out, attrs, tset, sampler, seed, torque_budget, chatter_budget)
+            moved = changed_module(attrs.get("user_modules", {}), tset.user_modules())
+            if moved:
+                raise UserError(f"--resume: the controller module {moved} since the study in {out} began (its "
+                                "trials ran the other version; tune into another --out)")
+        return _tune(tset, out, trials, workers, scheduler, resume, sampler, 0 if seed is None else seed,
+                     None if not resume else (budget, chatter), torque_budget, chatter_budget, progress,
+                     scheduler_timeout, threads)
+
+
+def _tune(tset: TuneSet, out: Path, trials: int, workers: int | None, scheduler: str | None, resume: bool,
+          sampler: str, seed: int, stored: tuple[list[float], list[float]] | None, torque_budget: list[float] | None,
+          chatter_budget: list[float] | None, progress: bool, scheduler_timeout: float,
+          threads: int) -> dict[str, object]:
+    """:func:`tune` with the folder checked and locked (``stored``: a resumed study's budgets)."""
     import optuna
     from distributed import as_completed
     from optuna.trial import TrialState
 
     sc0 = tset.scenarios[0]
     space = search_space(tset)
-    if not space:
-        raise UserError(f"--variant: controller kind {sc0.controller_for(tset.variant).kind!r} of "
-                        f"{tset.variant!r} declares no tunable keys")
+    check_space(space, sc0.controller_for(tset.variant).kind)
     dists = {n: optuna.distributions.FloatDistribution(lo, hi, log=True)
              for t in space for n, lo, hi in zip(t.names(), t.low, t.high)}
-    _check_study_file(out, resume)  # before any cluster starts
     code = tset.user_modules()
     runs = tset.runs()
+    db = out / STUDY_FILE
     cl = _Cluster(workers, scheduler, timeout=scheduler_timeout, threads=threads)  # unreachable: no study is left behind
+    study, created = None, False
+    in_flight: dict[str, object] = {}
     try:
-        study = _open_study(out, resume, sampler, seed, tset)
-        moved = changed_module(study.user_attrs.get("user_modules", {}), code) if resume else ""
-        if moved:
-            raise UserError(f"--resume: the controller module {moved} since the study in {out} began (its "
-                            "trials ran the other version; tune into another --out)")
-        budget, chatter = _budgets(study, cl, tset, torque_budget, chatter_budget)
-        if not resume:
+        if resume:
+            budget, chatter = stored
+            study = _load_study(db, sampler, seed)
+        else:
+            budget, chatter = _measure_budgets(cl, tset, torque_budget, chatter_budget)
+            os.close(create_exclusive(db, 0o644 & ~_umask()))  # never through a link, never over a file
+            created = True
+            study = _create_study(db, sampler, seed)
+            study.set_user_attr("torque_budget", list(budget))
+            study.set_user_attr("chatter_budget", list(chatter))
             study.set_user_attr("tuning_set", tset.describe())
             study.set_user_attr("sampler", sampler)
             study.set_user_attr("user_modules", code)  # the code the trials run (sweeps' manifests do the same)
             study.set_user_attr("git_commit", git_commit())
             study.set_user_attr("package_sha256", package_sha256())
+            study.set_user_attr("manifest", manifest(tset, sampler, seed, budget, chatter))
             study.enqueue_trial({n: math.sqrt(d.low * d.high) for n, d in dists.items()})  # the kind's default
         todo = trials - len(_complete(study))
         bar = _progress(trials, trials - max(todo, 0), progress and sys.stderr.isatty())
-        in_flight: dict[str, object] = {}
         ac = as_completed()
 
         def submit() -> None:
@@ -301,32 +358,80 @@ def tune(tset: TuneSet, out: Path, trials: int, workers: int | None = None, sche
                 submit()
             asked = len(in_flight)
             for fut in ac:
-                trial = in_flight.pop(fut.key)
-                score = evaluate(fut.result()["rows"], budget, chatter)
+                trial = in_flight[fut.key]
+                try:
+                    rows = fut.result()["rows"]
+                except Exception as exc:  # a bug in a trial's runs: the trial failed, the tune stops (exit 4)
+                    trial.set_user_attr("bug", _one_line(exc))
+                    raise
+                score = evaluate(rows, budget, chatter)
                 for k, v in score.items():
                     trial.set_user_attr(k, v)
                 for k, v in score["constraints"].items():
                     trial.set_constraint(k, v)
                 penalty = 0.0 if score["feasible"] or sampler == "tpe" else FAILED_DEG
                 study.tell(trial, score["objective"] + penalty)
+                del in_flight[fut.key]
                 if bar is not None:
                     bar.update(1)
                 if asked < todo:
                     submit()
                     asked += 1
-        except KeyboardInterrupt:
-            for trial in in_flight.values():
-                study.tell(trial, state=TrialState.FAIL)
-            raise
         finally:
             if bar is not None:
                 bar.close()
+    except BaseException:
+        _fail(study, in_flight)
+        if created:
+            _discard_if_empty(study, db)
+        raise
     finally:
         try:
             cl.close()
         except Exception:  # noqa: BLE001 - shutting down after Ctrl-C; the trials are stored
             pass
+    done = _complete(study)
+    if done and all(_failed_runs(t) for t in done):
+        first = min(done, key=lambda t: t.number)
+        if not resume:
+            _discard_if_empty(study, db, force=True)
+        raise UserError(f"every trial failed ({len(done)}{'; the study is kept' if resume else ''}); trial "
+                        f"{first.number}: {_short(first.user_attrs.get('reason', '?'))}")
     return write_outputs(study, out, tset, space)
+
+
+def _short(text: str, n: int = 300) -> str:
+    text = " ".join(str(text).split())
+    return text if len(text) <= n else text[: n - 3] + "..."
+
+
+def _fail(study, in_flight: dict) -> None:  # noqa: ANN001 - optuna.Study
+    """Mark the trials asked but not told (Ctrl-C, a bug) failed: none stays RUNNING."""
+    from optuna.trial import TrialState
+
+    for trial in list(in_flight.values()):
+        try:
+            study.tell(trial, state=TrialState.FAIL)
+        except Exception:  # noqa: BLE001 - already told (the error came after its tell)
+            pass
+    in_flight.clear()
+
+
+def _discard_if_empty(study, db: Path, force: bool = False) -> None:  # noqa: ANN001 - optuna.Study or None
+    """Remove a study this tune created when no trial of it completed (``force``: whatever it holds)."""
+    if study is not None and not force and _complete(study):
+        return
+    if study is not None:
+        try:
+            storage = study._storage  # noqa: SLF001 - close SQLite before its file goes
+            getattr(storage, "_backend", storage).engine.dispose()
+        except Exception:  # noqa: BLE001 - another storage
+            pass
+    for name in (db, db.with_name(db.name + "-journal")):
+        try:
+            name.unlink()
+        except FileNotFoundError:
+            pass
 
 
 def _best(study):  # noqa: ANN001, ANN202 - optuna.Study → FrozenTrial or None
@@ -349,10 +454,11 @@ def write_outputs(study, out: Path, tset: TuneSet, space: tuple[Tunable, ...]) -
         "git_commit": study.user_attrs.get("git_commit", "unknown"),
         "package_sha256": study.user_attrs.get("package_sha256", ""),
     }
-    if best is not None:
-        atomic_write_text(out / "tuned.toml", tuned_scenario(tset, _values(space, best.params), len(done)))
-    atomic_write_bytes(out / "convergence.png", _convergence_png(done, tset.variant))
-    atomic_write_json(out / "tune.json", summary)
+    with Outputs(force=True, root=out) as files:  # staged and renamed together; no link under out followed
+        if best is not None:
+            files.write_text(out / "tuned.toml", tuned_scenario(tset, _values(space, best.params), len(done)))
+        files.write_bytes(out / "convergence.png", _convergence_png(done, tset.variant))
+        files.write_json(out / "tune.json", summary)
     return summary
 
 
@@ -402,3 +508,16 @@ def _convergence_png(done: list, variant: str) -> bytes:  # noqa: ANN001 - Froze
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110)
     return buf.getvalue()
+
+
+def trial_counts(db: Path, study_name: str = STUDY_NAME) -> dict[str, int]:
+    """The study's trials by outcome: complete, feasible (of the complete), pruned, failed (Ctrl-C, a bug)."""
+    import optuna
+    from optuna.trial import TrialState
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    trials = optuna.load_study(study_name=study_name, storage=f"sqlite:///{db}").get_trials(deepcopy=False)
+    done = [t for t in trials if t.state == TrialState.COMPLETE]
+    return {"complete": len(done), "feasible": sum(bool(t.user_attrs.get("feasible")) for t in done),
+            "pruned": sum(t.state == TrialState.PRUNED for t in trials),
+            "failed": sum(t.state == TrialState.FAIL for t in trials)}
