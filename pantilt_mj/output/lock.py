@@ -15,6 +15,7 @@ from __future__ import annotations
 import json
 import os
 import socket
+import stat
 import sys
 import time
 from pathlib import Path
@@ -30,11 +31,21 @@ _UNWRITTEN_S = 10.0  # a lock file still empty after this long lost its writer b
 
 
 def holder_of(path: Path) -> dict | None:
-    """The holder a lock file names (pid, host, started, command), or None when it is unreadable."""
+    """The holder a lock file names (pid, host, started, command), or None when it is unreadable (a link
+    planted at its name is not followed, nor a FIFO waited on: neither is a lock)."""
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
+        fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    except OSError:
+        return None
+    try:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            return None
+        with os.fdopen(os.dup(fd), "rb") as f:
+            data = json.loads(f.read(65536).decode("utf-8"))
     except (OSError, ValueError):
         return None
+    finally:
+        os.close(fd)
     if not isinstance(data, dict) or not isinstance(data.get("pid"), int):
         return None
     return data
