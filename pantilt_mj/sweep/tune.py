@@ -45,12 +45,11 @@ from .engine import _Cluster, _one_line, _progress, metric_row
 from .gate import run_gated
 from .spec import perturbed_plant
 from .store import changed_module, git_commit, package_sha256
-from .tunestore import check_folder, check_space, manifest, manifest_change, read_study
+from .tunestore import STUDY_FILE, check_folder, check_space, manifest, manifest_change, read_study
 
-__all__ = ["TuneSet", "tune", "trial_counts", "run_trial", "evaluate", "search_space", "trial_values", "score", "STUDY_FILE",
-           "STUDY_NAME", "SAMPLERS", "FAILED_DEG", "CHATTER_FRACTION", "TORQUE_MARGIN", "CONSTRAINTS"]
+__all__ = ["TuneSet", "tune", "trial_counts", "run_trial", "evaluate", "search_space", "trial_values", "score",
+           "STUDY_FILE", "STUDY_NAME", "SAMPLERS", "FAILED_DEG", "CHATTER_FRACTION", "TORQUE_MARGIN", "CONSTRAINTS"]
 
-STUDY_FILE = "study.db"
 STUDY_NAME = "tune"
 SAMPLERS = ("tpe", "cmaes")
 FAILED_DEG = 90.0  # deg: the objective of a trial with a run that did not complete (and CMA-ES's penalty)
@@ -310,7 +309,6 @@ def _tune(tset: TuneSet, out: Path, trials: int, workers: int | None, scheduler:
     """:func:`tune` with the folder checked and locked (``stored``: a resumed study's budgets)."""
     import optuna
     from distributed import as_completed
-    from optuna.trial import TrialState
 
     sc0 = tset.scenarios[0]
     space = search_space(tset)
@@ -320,7 +318,7 @@ def _tune(tset: TuneSet, out: Path, trials: int, workers: int | None, scheduler:
     code = tset.user_modules()
     runs = tset.runs()
     db = out / STUDY_FILE
-    cl = _Cluster(workers, scheduler, timeout=scheduler_timeout, threads=threads)  # unreachable: no study is left behind
+    cl = _Cluster(workers, scheduler, timeout=scheduler_timeout, threads=threads)  # unreachable: no study made yet
     study, created = None, False
     in_flight: dict[str, object] = {}
     try:

@@ -30,7 +30,8 @@ from urllib.parse import quote
 from ..errors import UserError
 from ..output.lock import LOCK_NAME
 
-__all__ = ["NAMES", "OUTPUTS", "check_folder", "read_study", "manifest", "manifest_change", "table_sha256",
+__all__ = ["STUDY_FILE", "NAMES", "OUTPUTS", "check_folder", "read_study", "manifest", "manifest_change",
+           "table_sha256",
            "check_space"]
 
 STUDY_FILE = "study.db"
