@@ -101,13 +101,13 @@ def _stored(exp: Experiment, root: Path) -> dict:
 def test_plan_takes_every_stratum_before_a_second_row_and_moves_with_the_seed():
     exp = _toy()
     rows = [{**j, "out": {}, "cost_s": 1.0} for j in exp.jobs()]
-    first = plan({"toy": (exp, rows)}, seed=0, budget_s=1e9, workers=1)
-    strata = [exp.stratum_of(r) for _, r in first]
-    assert sorted(strata[:3]) == ["s0", "s1", "s2"] and len(first) == 12  # a round over the strata, then more
-    budget = plan({"toy": (exp, rows)}, seed=0, budget_s=3.0 + 20.0, workers=1)  # room for 3 rows past startup
-    assert sorted(exp.stratum_of(r) for _, r in budget) == ["s0", "s1", "s2"]
-    seen = {r["id"] for seed in range(4) for _, r in plan({"toy": (exp, rows)}, seed, 23.0, 1)}
-    assert seen == {r["id"] for r in rows}  # successive seeds (commits) together check every row
+    order = plan({"toy": (exp, rows)}, seed=0)
+    assert len(order) == 12 and sorted(exp.stratum_of(r) for _, r in order[:3]) == ["s0", "s1", "s2"]
+    seen = {r["id"] for seed in range(4) for _, r in plan({"toy": (exp, rows)}, seed)[:3]}
+    assert seen == {r["id"] for r in rows}  # successive seeds (commits) together check every row, 3 at a time
+    other = _toy(n_strata=2)
+    mixed = plan({"toy": (exp, rows), "other": (other, [{**j, "out": {}} for j in other.jobs()])}, seed=0)
+    assert [n for n, _ in mixed[:4]] == ["toy", "other", "toy", "other"]  # experiments' strata interleaved
 
 
 def test_verify_passes_on_its_own_rows_and_names_a_changed_one(tmp_path):

@@ -9,9 +9,9 @@ from __future__ import annotations
 import os
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 
-from . import jobs  # noqa: F401 - registers the built-in job kinds (run, sweep)
+from . import jobs as _builtin_kinds  # noqa: F401 - registers the built-in job kinds (run, sweep)
 from .base import EVALUATORS, ExperimentError, Job, Row
 from .catalog import catalog
 
@@ -53,27 +53,31 @@ def _bar(total: int, label: str, enabled: bool):  # noqa: ANN202 - tqdm or None
 
 
 def execute(jobs: list[Job], workers: int | None = 1, scheduler: str | None = None, progress: bool = False,
-            label: str = "") -> list[Row]:
+            label: str = "", deadline: float | None = None) -> list[Row]:
     """Every job's row, in the order of ``jobs``: here one after another (``workers`` 1, no ``scheduler``),
-    else on a LocalCluster of ``workers`` processes (default one per core) or the cluster at ``scheduler``."""
+    else on a LocalCluster of ``workers`` processes (default one per core) or the cluster at ``scheduler``.
+    ``deadline`` (a ``time.perf_counter()`` time): no job starts after it, the ones started finish, and the
+    rows are those of the jobs that ran (a prefix of ``jobs``)."""
     bar = _bar(len(jobs), label, progress and sys.stderr.isatty())
     tick: Callable[[], None] = (lambda: bar.update(1)) if bar is not None else (lambda: None)
+    todo = ((i, j) for i, j in enumerate(jobs) if deadline is None or time.perf_counter() < deadline)
     try:
         if not jobs:
             return []
         if scheduler is None and (workers or os.cpu_count() or 1) == 1:
             rows = []
-            for j in jobs:
+            for _i, j in todo:
                 rows.append(timed(j))
                 tick()
             return rows
-        return _on_cluster(jobs, workers, scheduler, tick)
+        return _on_cluster(todo, len(jobs), workers, scheduler, tick)
     finally:
         if bar is not None:
             bar.close()
 
 
-def _on_cluster(jobs: list[Job], workers: int | None, scheduler: str | None, tick: Callable[[], None]) -> list[Row]:
+def _on_cluster(todo: Iterator[tuple[int, Job]], n: int, workers: int | None, scheduler: str | None,
+                tick: Callable[[], None]) -> list[Row]:
     from distributed import as_completed
 
     from ..sweep.engine import WINDOW_PER_THREAD, _Cluster
@@ -81,9 +85,8 @@ def _on_cluster(jobs: list[Job], workers: int | None, scheduler: str | None, tic
     cl = _Cluster(workers, scheduler)
     try:
         window = WINDOW_PER_THREAD * cl.threads()
-        todo = iter(enumerate(jobs))
         index: dict[str, int] = {}
-        rows: list[Row | None] = [None] * len(jobs)
+        rows: list[Row | None] = [None] * n
 
         def submit(i: int, j: Job):  # noqa: ANN202 - a distributed.Future
             key = f"pantilt-exp-{i}-{os.urandom(4).hex()}"

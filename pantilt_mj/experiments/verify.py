@@ -1,13 +1,14 @@
 """Verify stored results: a stratified sample of rows rerun, each equal to the stored one to the bit.
 
 The sample: each experiment's rows are grouped into strata (:meth:`Experiment.stratum_of`: a scenario ×
-variant, else a job kind) and each stratum's rows put in one fixed order (shuffled by the experiment's
-name). Verification takes rounds: in round ``r`` every stratum of every experiment offers its row number
-``seed + r`` (modulo its size), the experiments' strata interleaved (each experiment's first stratum, then each
-one's second…, each one's starting at ``seed``), so every scenario × variant of an experiment comes before any
-second row of one, and a tight budget is shared among the experiments rather than spent on the first. Rows are taken while their stored
-cost fits the time budget. ``seed`` defaults to the commit's number (``git rev-list --count HEAD``): each
-commit checks the next rows of every stratum, and successive commits together cover them all.
+variant, else a job kind) and each stratum's rows put in one fixed order (shuffled by the experiment's name).
+Verification takes rounds: in round ``r`` every stratum offers its row number ``seed + r`` (modulo its size),
+the experiments' strata interleaved (each experiment's first stratum, then each one's second…, each one's
+starting at ``seed``), so every scenario × variant of an experiment comes before any second row of one, and a
+tight budget is shared among the experiments rather than spent on the first. Rows start in that order until
+the time budget (less :data:`TAIL_S`) is spent; the ones under way then finish. ``seed`` defaults to the
+commit's number (``git rev-list --count HEAD``): each commit checks the next rows of every stratum, and
+successive commits together cover them all.
 
 A result whose definition or inputs changed is *stale* (:func:`pantilt_mj.experiments.results.stale_reasons`);
 verify names it with the command that regenerates it, and reruns none of its rows (they are not what the
@@ -25,10 +26,10 @@ from .base import Experiment, Row, canonical
 from .execute import execute
 from .results import load, stale_reasons
 
-__all__ = ["plan", "verify", "Verdict", "commit_seed", "STARTUP_S"]
+__all__ = ["plan", "verify", "Verdict", "commit_seed", "TAIL_S"]
 
-#: seconds a verify spends before its first row (a LocalCluster's start, each worker's kernels loading)
-STARTUP_S = 20.0
+#: seconds before the budget's end from which no row starts (the rows under way then finish)
+TAIL_S = 10.0
 
 
 def commit_seed(root: Path) -> int:
@@ -54,9 +55,8 @@ def _strata(exp: Experiment, rows: list[Row]) -> list[list[Row]]:
     return out
 
 
-def plan(stored: dict[str, tuple[Experiment, list[Row]]], seed: int, budget_s: float, workers: int,
-         match: str | None = None) -> list[tuple[str, Row]]:
-    """The rows to rerun: (experiment name, stored row), within ``budget_s`` of wall time on ``workers``."""
+def plan(stored: dict[str, tuple[Experiment, list[Row]]], seed: int, match: str | None = None) -> list[tuple[str, Row]]:
+    """Every stored row in the order verify reruns them (module docstring): (experiment name, stored row)."""
     strata = {}
     for name, (exp, rows) in stored.items():
         rows = [r for r in rows if match is None or match in r["id"]]
@@ -65,26 +65,14 @@ def plan(stored: dict[str, tuple[Experiment, list[Row]]], seed: int, budget_s: f
             k = seed % len(s)
             strata[name] = s[k:] + s[:k]
     taken: list[tuple[str, Row]] = []
-    seen: set[tuple[str, str]] = set()
-    room = max(0.0, budget_s - STARTUP_S) * max(1, workers)
-    spent = 0.0
     depth = max((len(g) for s in strata.values() for g in s), default=0)
     width = max((len(s) for s in strata.values()), default=0)
     for r in range(depth):  # round r: each stratum's r-th row, the experiments' strata interleaved
         for i in range(width):
             for name, s in strata.items():
-                if i >= len(s) or r >= len(s[i]):
-                    continue
-                g = s[i]
-                row = g[(seed + r) % len(g)]
-                if (name, row["id"]) in seen:
-                    continue
-                cost = float(row.get("cost_s") or 1.0)
-                if spent + cost > room:
-                    continue
-                seen.add((name, row["id"]))
-                spent += cost
-                taken.append((name, row))
+                if i < len(s) and r < len(s[i]):
+                    g = s[i]
+                    taken.append((name, g[(seed + r) % len(g)]))
     return taken
 
 
@@ -96,7 +84,6 @@ class Verdict:
     checked: dict[str, tuple[int, int]] = field(default_factory=dict)
     mismatches: dict[str, list[tuple[str, str, object, object]]] = field(default_factory=dict)
     stale: dict[str, list[str]] = field(default_factory=dict)
-    predicted_s: float = 0.0
 
     @property
     def ok(self) -> bool:
@@ -120,7 +107,9 @@ def verify(catalog: dict[str, Experiment], names: list[str], root: Path, budget_
            progress: bool = False) -> Verdict:
     """Check the stored results of ``names`` (module docstring)."""
     import json
+    import time
 
+    t0 = time.perf_counter()
     v = Verdict()
     current: dict[str, tuple[Experiment, list[Row]]] = {}
     for n in names:
@@ -134,10 +123,11 @@ def verify(catalog: dict[str, Experiment], names: list[str], root: Path, budget_
             continue
         current[n] = (exp, stored["rows"])
     seed = commit_seed(root) if seed is None else seed
-    chosen = plan(current, seed, budget_s, workers, match)
-    v.predicted_s = sum(float(r.get("cost_s") or 1.0) for _, r in chosen) / max(1, workers)
-    jobs = [{k: r[k] for k in ("id", "kind", "args")} for _, r in chosen]
-    rerun = execute(jobs, workers=workers, scheduler=scheduler, progress=progress, label="verify")
+    order = plan(current, seed, match)
+    jobs = [{k: r[k] for k in ("id", "kind", "args")} for _, r in order]
+    rerun = execute(jobs, workers=workers, scheduler=scheduler, progress=progress, label="verify",
+                    deadline=t0 + max(0.0, budget_s - TAIL_S))
+    chosen = order[:len(rerun)]
     for n, (_exp, rows) in current.items():
         v.checked[n] = (sum(1 for m, _ in chosen if m == n), len(rows))
     for (n, old), new in zip(chosen, rerun):

@@ -22,6 +22,7 @@ Job kinds: ``recording.record_file`` (args ``scenario``, ``variant``) and ``reco
 from __future__ import annotations
 
 import tempfile
+import textwrap
 from pathlib import Path
 
 from ...plant.model import JOINTS
@@ -138,6 +139,11 @@ def _render_rrd(res: Results) -> dict[str, str]:
         a, r = j["args"], res.out("recording-size", j["id"])
         out.append(f"| {Path(a['scenario']).stem} {a['variant']}, {a['duration']:g} s | {a['rate_hz'] or 'default'} | "
                    f"{r['estimate_bytes'] / 1e6:.2f} MB | {r['written_mb']:.2f} MB | {r['estimate_over_written']:.2f} |")
+    meta = res.meta("recording-size")
+    out += ["", *textwrap.wrap(f"Measured {meta['created'][:10]} on commit {meta['commit'][:12]} (`pantilt-mj "
+                               "experiments run recording-size`): a run.rrd's size moves by some hundred bytes from "
+                               "run to run, so these are measurements, which `experiments verify` does not rerun.",
+                               110)]
     return {"recording-size": "\n".join(out)}
 
 
@@ -147,5 +153,5 @@ EXPERIMENTS = [
                _record_file_jobs, _render_record_file, inputs=lambda: job_inputs(_record_file_jobs())),
     Experiment("recording-size", "the paper run (afb) recorded for 1 s and 15 s, and 15 s at 20 Hz: each run.rrd "
                "against the estimate", ("recording-size",), _rrd_jobs, _render_rrd,
-               inputs=lambda: job_inputs(_rrd_jobs()), stratum=lambda j: j["id"]),
+               inputs=lambda: job_inputs(_rrd_jobs()), stratum=lambda j: j["id"], measured=True),
 ]
