@@ -31,12 +31,14 @@ def _copy_docs(dst: Path) -> Path:
 def test_every_marker_has_one_experiment_and_every_experiment_result_is_stored():
     cat = catalog()
     check_markers(cat, ROOT)
-    for name, exp in cat.items():
-        assert load(name, ROOT) is not None, f"results/{name}.json missing: pantilt-mj experiments run {name}"
+    for name, exp in cat.items():  # a measured one (timings) is made after the commit it measures
+        assert exp.measured or load(name, ROOT) is not None, f"results/{name}.json missing: experiments run {name}"
 
 
 def test_no_stored_result_is_stale():
-    stale = {n: why for n, e in catalog().items() if (why := stale_reasons(e, load(n, ROOT), ROOT))}
+    stale = {n: why for n, e in catalog().items()
+             if (stored := load(n, ROOT)) is not None or not e.measured
+             if (why := stale_reasons(e, stored, ROOT))}
     assert not stale, f"regenerate with pantilt-mj experiments run NAME: {stale}"
 
 

@@ -68,6 +68,8 @@ def _minutes(s: float) -> str:
 
 
 def _render(res: Results) -> dict[str, str]:
+    if "suite" not in res.stored:  # a measurement, made after the commit it measures: none yet on a new checkout
+        return {"suite": "Not measured yet on this commit's tests (`pantilt-mj experiments run suite`)."}
     meta = res.meta("suite")
     out = res.by_id("suite")
     when = f"{meta['created'][:10]}, commit {meta['commit'].removesuffix('+dirty')[:7]}"
