@@ -150,6 +150,8 @@ def test_the_class_is_built_once_per_run(tmp_path: Path, monkeypatch: pytest.Mon
     ("        return np.zeros(3)", "failed", "controller fault at tick 0: step returned shape (3,), expected (2,)"),
     ("        return np.full(2, np.nan if k >= 30 else 0.0)", "diverged",
      "controller fault at tick 30: step returned a non-finite"),
+    ("        import sys\n        sys.exit(0)", "failed", "controller fault at tick 0: SystemExit: 0"),  # exit 0
+    ("        import sys\n        sys.exit(3)", "failed", "controller fault at tick 0: SystemExit: 3"),
 ]))
 def test_a_raising_step_is_a_failure_with_its_traceback(tmp_path: Path, body: str, status: str, reason: str) -> None:
     (tmp_path / "bad.py").write_text(
@@ -168,11 +170,39 @@ def test_a_raising_step_is_a_failure_with_its_traceback(tmp_path: Path, body: st
     err = tmp_path / "out" / "s" / "v" / "error.txt"
     if status == "failed":
         text = err.read_text()
-        assert reason in text or "ZeroDivisionError: boom" in text
+        assert reason in text or reason.split(": ", 1)[1] in text  # the reason, or the traceback's last line
         if "boom" in reason:
             assert text.startswith("Traceback") and 'raise ZeroDivisionError("boom")' in text
     else:
         assert not err.exists()
+
+
+@pytest.mark.slow
+def test_a_reset_that_raises_is_a_controller_fault_and_a_raising_property_a_one_line_refusal(tmp_path: Path) -> None:
+    """Every call into a user's controller is inside the fault boundary: reset() raising ends the run failed at
+    tick 0 (exit 3, error.txt with its traceback); a reads_acceleration property raising, or sys.exit in the
+    constructor, refuses the run in one line (exit 2), no traceback."""
+    def write(reset: str, prop: str = "    reads_acceleration = False\n", init: str = "        pass\n") -> None:
+        (tmp_path / "bad.py").write_text(
+            "import numpy as np\n\nclass C:\n" + prop + "\n    def __init__(self, ctx):\n" + init +
+            "\n    def reset(self):\n" + reset + "\n    def step(self, k, est, des):\n        return np.zeros(2)\n")
+
+    (tmp_path / "s.toml").write_text('description = "x"\nsimulation = { duration = 0.2 }\n'
+                                     '[variants.v]\ncontroller = { kind = "bad:C" }\n')
+    cmd = [*CLI, "run", str(tmp_path / "s.toml"), "--no-record", "--out", str(tmp_path / "out"), "--force"]
+    write('        raise RuntimeError("nope")\n')
+    p = subprocess.run(cmd, cwd=tmp_path.parent, capture_output=True, text=True)
+    assert p.returncode == 3 and "Traceback" not in p.stderr, p.stderr
+    m = json.loads((tmp_path / "out" / "s" / "v" / "metrics.json").read_text())
+    assert m["status"] == "failed" and m["reason"] == "controller fault at tick 0: reset() raised RuntimeError: nope"
+    assert 'raise RuntimeError("nope")' in (tmp_path / "out" / "s" / "v" / "error.txt").read_text()
+    for prop, init in (('    @property\n    def reads_acceleration(self):\n        raise RuntimeError("prop")\n',
+                        "        pass\n"),
+                       ("    reads_acceleration = False\n", "        import sys\n        sys.exit(0)\n")):
+        write("        pass\n", prop, init)
+        p = subprocess.run(cmd, cwd=tmp_path.parent, capture_output=True, text=True)
+        assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1, p.stderr
+        assert "bad:C could not be built: " in p.stderr and "Traceback" not in p.stderr
 
 
 def test_import_errors_and_unread_keys_name_the_full_key(tmp_path: Path) -> None:

@@ -168,17 +168,24 @@ class UserLaw(TorqueLimited):
         self._counts, self._angle = np.zeros(n), np.zeros(n)
         self.io = TickInputs(_read_only(g[G_TAUMAX]), _read_only(self._counts), _read_only(self._angle))
         self._with_io = _arity(impl.step) >= 4
-        self.traceback = ""
+        self.traceback, self._reset_fault = "", ""
 
     def reset(self) -> None:
-        self.traceback = ""
-        self.impl.reset()
+        """The user's reset; one that raises (or exits) is the run's first tick's controller fault."""
+        self.traceback, self._reset_fault = "", ""
+        try:
+            self.impl.reset()
+        except (Exception, SystemExit) as exc:  # noqa: BLE001 - a user's bug ends the run, not the process
+            self.traceback = traceback.format_exc()
+            self._reset_fault = f"reset() raised {type(exc).__name__}: {exc}".splitlines()[0]
 
     def step(self, k: int, est: np.ndarray, des: np.ndarray) -> tuple[str, bool]:
         """Fill ``out`` for tick k from the estimates ``est`` (5, n: q̂, q̂̇, q̂̈, then the encoder's counts and
         angle, as the tick writes them) and the desired motion ``des`` (3, n); returns ('', False), or the
         one-line reason the run ends and whether it is the controller's failure (an exception, a wrong shape)
         rather than a diverging loop. The user's step sees est's rows 0-2."""
+        if self._reset_fault:
+            return f"controller fault at tick {k}: {self._reset_fault}", True
         self._counts[:] = est[3]
         self._angle[:] = est[4]
         est = est[:3]
@@ -194,7 +201,7 @@ class UserLaw(TorqueLimited):
                                           f"expected {self.sig.shape}")
                 self.sig[:] = values
             tau = np.asarray(got, dtype=float)
-        except Exception as exc:  # noqa: BLE001 - a user's bug ends the run, not the process
+        except (Exception, SystemExit) as exc:  # noqa: BLE001 - a user's bug (sys.exit too) ends the run, not the process
             self.traceback = traceback.format_exc()
             return f"controller fault at tick {k}: {type(exc).__name__}: {exc}".splitlines()[0], True
         if tau.shape != (self.n,):
@@ -369,20 +376,20 @@ def load_user_controller(spec: str, ctx: ControllerContext, search: Path | None,
     """``"package.module:Name"`` → the built controller (a :class:`UserLaw`, or a compiled one); ``search``:
     the scenario's folder, looked in first; ``key``: the scenario key that set the kind (named in errors)."""
     cls, module, sources = user_class(spec, search, key)
-    try:
+    try:  # the user's constructor and the attributes read of it here (a property may raise, or exit)
         impl = cls(ctx)
+        signals = signals_from(getattr(impl, "signals", ()), ("t",), f"{key}: {spec}.signals")
+        compiled = is_compiled(impl)
+        if not compiled and not isinstance(impl, UserController):
+            raise UserError(f"{key}: {spec} must have reads_acceleration, reset() and step(k, est, des), "
+                            "or reads_acceleration, params, state and compiled_step")
+        law = None if compiled else UserLaw(impl, ctx.n, ctx.tau_max, sources, signals)
     except UserError:
         raise
-    except Exception as exc:  # noqa: BLE001 - the user's constructor: its reason, one line
+    except (Exception, SystemExit) as exc:  # noqa: BLE001 - the user's code: its reason, one line
         msg = f"{type(exc).__name__}: {exc}".splitlines()[0]
         raise UserError(f"{key}: {spec} could not be built: {msg}") from None
-    signals = signals_from(getattr(impl, "signals", ()), ("t",), f"{key}: {spec}.signals")
-    if is_compiled(impl):
-        return CompiledLaw(impl, ctx.n, ctx.tau_max, sources, module, f"{key}: {spec}", signals)
-    if not isinstance(impl, UserController):
-        raise UserError(f"{key}: {spec} must have reads_acceleration, reset() and step(k, est, des), "
-                        "or reads_acceleration, params, state and compiled_step")
-    return UserLaw(impl, ctx.n, ctx.tau_max, sources, signals)
+    return CompiledLaw(impl, ctx.n, ctx.tau_max, sources, module, f"{key}: {spec}", signals) if compiled else law
 
 
 class _NotImported:
