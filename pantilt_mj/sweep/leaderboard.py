@@ -44,7 +44,7 @@ import numpy as np
 from ..analysis.stats import interval
 from ..control.base import KINDS
 from ..errors import UserError
-from ..output.files import atomic_write_bytes
+from ..output.files import atomic_write_bytes, link_problem
 from ..plant.model import JOINTS
 from .report import PairedRows, log_ticks
 from .spec import Sweep, load_sweep
@@ -173,6 +173,12 @@ def prepare(board: Board, out: Path, force: bool) -> list[tuple[Sweep, Store]]:
     (resumed when it is there)."""
     jobs = []
     stores = store_dirs(board, out)
+    names = [p.stem for p in board.scenarios]
+    for target in [*(out / "scenarios" / f"{n}.toml" for n in names), *(out / "sweeps" / f"{n}.toml" for n in names),
+                   *(d / "rows" for d in stores)]:  # before anything is written: no link followed under --out
+        problem = link_problem(out, target)
+        if problem:
+            raise UserError(f"--out: {target}: {problem}; refused")
     for d in ("scenarios", "sweeps", "stores"):
         (out / d).mkdir(parents=True, exist_ok=True)
     for path, store_dir in zip(board.scenarios, stores):

@@ -38,7 +38,7 @@ from .. import __version__
 from ..errors import DiskFull, UserError, no_room
 from ..plant.model import JOINTS
 from ..reading import read_text
-from ..output.files import create_exclusive
+from ..output.files import create_exclusive, link_problem
 from ..output.lock import LOCK_NAME
 from ..output.report import write_json
 from .spec import METRICS, Sweep, perturbation_columns
@@ -190,6 +190,10 @@ class Store:
     def __init__(self, root: Path, final: Path, sweep: Sweep, manifest: dict, created: bool = False,
                  repair: bool = False) -> None:
         self.root, self.final, self.sweep, self.manifest = root, final, sweep, manifest
+        for name in (ROWS, "damaged", MANIFEST, POINTS):  # resume and --repair follow no link in the store
+            problem = link_problem(root, root / name)
+            if problem:
+                raise UserError(f"{root / name}: {problem}; refused")
         self.created = created  # this store was started now (not resumed)
         self.schema = _schema_of(manifest)
         scan = scan_rows(root, manifest)
