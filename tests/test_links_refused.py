@@ -15,8 +15,10 @@ BOARD = ["leaderboard", "--scenarios", "paper", "--controllers", "pd,afb", "--se
          "--workers", "1", "--no-progress"]
 
 
-def _snapshot(folder: Path) -> dict[str, tuple[int, float]]:
-    return {str(p.relative_to(folder)): (p.stat().st_size, p.stat().st_mtime) for p in folder.rglob("*")}
+def _snapshot(folder: Path) -> dict[str, tuple[int, float] | None]:
+    """Every file's size and mtime, every folder's name (a lock taken and dropped in it moves its mtime)."""
+    return {str(p.relative_to(folder)): (p.stat().st_size, p.stat().st_mtime) if p.is_file() else None
+            for p in folder.rglob("*")}
 
 
 @pytest.mark.parametrize("planted", ["scenarios", "sweeps", "stores", "stores/paper", "stores/paper/rows"])
@@ -55,3 +57,25 @@ def test_sweep_repair_through_a_linked_rows_folder_is_refused(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "rows" in err and "is a symbolic link" in err
     assert _snapshot(victim) == before and not (store / "damaged").exists()
+
+
+@pytest.mark.parametrize("command, planted, flags", [
+    ("run", "paper/afb/metrics.partial.json", ["--no-record"]),
+    ("run", "paper/afb/record.partial.arrow", ["--no-record", "--record-file"]),
+    ("compare", "paper/compare.partial.json", ["--no-record"]),
+    ("compare", "paper/afb/metrics.partial.json", ["--no-record"]),
+])
+def test_a_planted_folder_at_a_partial_name_is_refused_before_any_run_even_with_force(command, planted, flags,
+                                                                                      tmp_path, capsys):
+    """Where a Ctrl-C would leave a partial file: a folder planted there made a --force run end in exit 4 with
+    old and new results mixed; now it is refused before the run, and the old results stand."""
+    out = tmp_path / "O"
+    argv = [command, "paper", "--duration", "0.2", "--out", str(out), "--no-progress", *flags]
+    assert main(argv) == 0
+    (out / planted / "x").mkdir(parents=True)
+    before = _snapshot(out)
+    capsys.readouterr()
+    assert main([*argv, "--force"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and planted in err and "refused" in err
+    assert _snapshot(out) == before

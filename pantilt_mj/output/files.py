@@ -207,6 +207,10 @@ def _short(path: Path) -> str:
 def _check_target(target: Path, force: bool) -> None:
     if target.is_dir():
         raise UserError(f"{target}: is a folder, not a file")
+    partial = partial_path(target)  # where a Ctrl-C would leave it: a planted non-file there is refused now
+    if partial.is_symlink() or (partial.exists() and not partial.is_file()):
+        raise UserError(f"{partial}: is {'a link' if partial.is_symlink() else 'not a file'} where an interrupted "
+                        "run would leave its partial file; refused (remove it)")
     if target.exists() and not force:
         raise UserError(f"{target}: exists (use --force to overwrite)")
     folder = target.parent
