@@ -170,3 +170,11 @@ def test_verify_catches_a_planted_change_of_a_default_gain(tmp_path):
     p = subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
     assert p.returncode == 1, p.stdout + p.stderr
     assert "baselines/pd: axes.pan" in p.stdout and "differ from the stored ones" in p.stdout
+
+
+def test_rows_with_a_repeated_id_are_not_stored(tmp_path):
+    exp = _toy()
+    rows = [{**j, "out": {}, "cost_s": 0.0} for j in exp.jobs()]
+    with pytest.raises(ValueError, match="job ids repeat"):
+        save(exp, [*rows, rows[0]], 0.0, tmp_path)
+    assert not (tmp_path / "results" / "toy.json").exists()

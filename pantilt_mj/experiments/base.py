@@ -21,13 +21,14 @@ from __future__ import annotations
 
 import hashlib
 import json
+from collections import Counter
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import UserError
 
-__all__ = ["Job", "Row", "Experiment", "Results", "evaluator", "EVALUATORS", "digest", "job",
+__all__ = ["Job", "Row", "Experiment", "Results", "evaluator", "EVALUATORS", "digest", "job", "ids",
            "ExperimentError"]
 
 Job = dict  # {"id": str, "kind": str, "args": dict}
@@ -127,8 +128,9 @@ class Results:
 
 
 def ids(jobs: Iterable[Job]) -> list[str]:
+    """The jobs' ids, in order; a ValueError when one repeats (a renderer and verify find a row by its id)."""
     out = [j["id"] for j in jobs]
-    dup = sorted({i for i in out if out.count(i) > 1})
+    dup = sorted(i for i, n in Counter(out).items() if n > 1)
     if dup:
         raise ValueError(f"job ids repeat: {dup[:5]}")
     return out

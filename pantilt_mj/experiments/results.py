@@ -18,7 +18,7 @@ import time
 from pathlib import Path
 
 from ..library import model_file
-from .base import Experiment, ExperimentError, Results, Row, digest
+from .base import Experiment, ExperimentError, Results, Row, digest, ids
 
 __all__ = ["versions", "checkout_root", "results_dir", "load", "load_all", "save", "stale_reasons", "input_digests",
            "commit_of"]
@@ -96,6 +96,7 @@ def load_all(names: list[str], root: Path | None = None) -> Results:
 
 def save(exp: Experiment, rows: list[Row], wall_s: float, root: Path) -> Path:
     """Write ``results/NAME.json`` (beside it first, then renamed into place: never a half-written file)."""
+    ids(rows)  # every row found by its id
     head = {"experiment": exp.name, "what": exp.what, "definition_sha256": digest(exp.definition()),
             "inputs": input_digests(exp, root), "commit": commit_of(root),
             "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "wall_s": round(wall_s, 1),
