@@ -104,6 +104,7 @@ class Results:
     out) and ``meta(name)`` (the stored file's other fields: commit, date, wall time)."""
 
     stored: dict[str, dict] = field(default_factory=dict)
+    _by_id: dict[str, dict[str, dict]] = field(default_factory=dict, init=False, repr=False)
 
     def _get(self, name: str) -> dict:
         try:
@@ -115,7 +116,9 @@ class Results:
         return self._get(name)["rows"]
 
     def by_id(self, name: str) -> dict[str, dict]:
-        return {r["id"]: r["out"] for r in self.rows(name)}
+        if name not in self._by_id:  # renderers look rows up one by one: index each result once
+            self._by_id[name] = {r["id"]: r["out"] for r in self.rows(name)}
+        return self._by_id[name]
 
     def out(self, name: str, id: str) -> dict:
         try:

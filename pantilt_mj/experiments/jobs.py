@@ -27,7 +27,8 @@ from pathlib import Path
 from ..library import scenario_dir, sweep_dir
 from .base import Job, evaluator, job
 
-__all__ = ["run_job", "sweep_jobs", "task_row", "scenario_file", "sweep_file", "scenario_table", "UNSTORED"]
+__all__ = ["run_job", "sweep_jobs", "shipped_sweep", "task_row", "scenario_file", "sweep_file", "scenario_table",
+           "job_inputs", "UNSTORED"]
 
 #: metrics that are not results of the run (how long it took, which build ran it): never stored or compared
 UNSTORED = ("timing", "version", "signals")
@@ -61,15 +62,9 @@ def run_job(id: str, scenario: str, variant: str, **args: object) -> Job:
     return job(id, "run", scenario=scenario, variant=variant, **args)
 
 
-def _lookup(m: dict, path: str) -> object:
-    from ..runner import _lookup as lookup
-
-    return lookup(m, path)
-
-
 @evaluator("run")
 def _run(a: dict) -> dict:
-    from ..runner import build_loop, run_variant
+    from ..runner import _lookup, build_loop, run_variant
     from ..sweep.engine import metric_row
     from ..sweep.spec import perturbed_plant
 
@@ -97,31 +92,33 @@ def _run(a: dict) -> dict:
 
 
 @lru_cache(maxsize=8)
-def _sweep(ref: str, text: str):  # noqa: ANN202 - sweep.spec.Sweep; keyed by the text, so an edit reloads
+def _sweep_of_text(ref: str, text: str):  # noqa: ANN202 - sweep.spec.Sweep; keyed by the text: an edit reloads
     from ..sweep.spec import load_sweep
 
     return load_sweep(sweep_file(ref), yes=True)
 
 
+def shipped_sweep(ref: str):  # noqa: ANN202 - sweep.spec.Sweep
+    """The shipped sweep ``ref``, loaded and validated once per process and file content."""
+    return _sweep_of_text(ref, sweep_file(ref).read_text(encoding="utf-8"))
+
+
 def sweep_jobs(ref: str, prefix: str = "") -> list[Job]:
     """Every task of the shipped sweep ``ref`` as a ``sweep`` job, in the sweep's order: id
     ``PREFIXp{point}/{variant}/s{seed}``."""
-    sw = _sweep(ref, sweep_file(ref).read_text(encoding="utf-8"))
+    sw = shipped_sweep(ref)
     return [job(f"{prefix}p{p.point}/{v}/s{p.seed}", "sweep", sweep=ref, point=p.point, variant=v, seed=p.seed)
             for p in sw.points for v in sw.variants]
 
 
 def task_row(sw, point: int, variant: str, seed: int) -> dict:  # noqa: ANN001 - sweep.spec.Sweep
     """The row the sweep engine stores for ``sw``'s (point, variant, seed), less its wall times."""
-    from ..sweep.engine import run_task
+    from ..sweep.engine import run_task, task_of
 
     p = next((p for p in sw.points if p.point == point and p.seed == seed), None)
     if p is None:
         raise KeyError(f"{sw.path.name}: no point {point} at seed {seed}")
-    task = {"point": p.point, "seed": p.seed, "variant": variant, "values": p.values, "plant": p.plant,
-            "scenario": sw.scenario_table(p), "base_path": str(sw.base_path), "base_text": sw.base_text,
-            "record": None}
-    row = run_task(task)
+    row = run_task(task_of(sw, p, variant))
     for k in ("wall_s", "point_wall_s"):
         row.pop(k, None)
     return row
@@ -130,7 +127,7 @@ def task_row(sw, point: int, variant: str, seed: int) -> dict:  # noqa: ANN001 -
 @evaluator("sweep")
 def _sweep_task(a: dict) -> dict:
     """The row ``pantilt-mj sweep`` stores for (point, variant, seed), less its wall times."""
-    sw = _sweep(a["sweep"], sweep_file(a["sweep"]).read_text(encoding="utf-8"))
+    sw = shipped_sweep(a["sweep"])
     return task_row(sw, a["point"], a["variant"], a["seed"])
 
 
@@ -142,7 +139,7 @@ def job_inputs(jobs: list[Job]) -> list[Path]:
     for ref in dict.fromkeys(j["args"]["scenario"] for j in jobs if "scenario" in j["args"]):
         files.update(dict.fromkeys(read_table(scenario_file(ref)).files))
     for ref in dict.fromkeys(j["args"]["sweep"] for j in jobs if "sweep" in j["args"]):
-        sw = _sweep(ref, sweep_file(ref).read_text(encoding="utf-8"))
+        sw = shipped_sweep(ref)
         files[sweep_file(ref)] = None
         files.update(dict.fromkeys(read_table(sw.base_path).files))
     return list(files)

@@ -42,10 +42,10 @@ from ..errors import DiskFull, UserError, no_room
 from ..plant.model import JOINTS
 from . import SCHEDULER_TIMEOUT_S
 from .gate import run_gated
-from .spec import Sweep
+from .spec import Point, Sweep
 from .store import METRICS, Store
 
-__all__ = ["run_task", "metric_row", "execute", "execute_all", "Executed", "WINDOW_PER_THREAD"]
+__all__ = ["run_task", "task_of", "metric_row", "execute", "execute_all", "Executed", "WINDOW_PER_THREAD"]
 
 NO_ROOM_KEY = "_no_room"  # a row's key (never stored) when its run could not write for want of room
 WINDOW_PER_THREAD = 4  # tasks in flight per worker thread: enough to keep workers busy between results
@@ -138,9 +138,14 @@ def _tasks(sweep: Sweep, store: Store) -> Iterator[dict]:
             if (p.point, v, p.seed) in store.done:
                 continue
             rrd = store.record_dir / f"p{p.point}_s{p.seed}_{v}.rrd" if p.point in record else None
-            yield {"point": p.point, "seed": p.seed, "variant": v, "values": p.values, "plant": p.plant,
-                   "scenario": sweep.scenario_table(p), "base_path": str(sweep.base_path), "base_text": sweep.base_text,
-                   "record": None if rrd is None else str(rrd.resolve())}
+            yield task_of(sweep, p, v, rrd)
+
+
+def task_of(sweep: Sweep, p: Point, variant: str, record: Path | None = None) -> dict:
+    """The task (:func:`run_task`'s argument) of ``variant`` at point ``p``; ``record``: its .rrd, or None."""
+    return {"point": p.point, "seed": p.seed, "variant": variant, "values": p.values, "plant": p.plant,
+            "scenario": sweep.scenario_table(p), "base_path": str(sweep.base_path), "base_text": sweep.base_text,
+            "record": None if record is None else str(record.resolve())}
 
 
 def _main_thread() -> bool:

@@ -25,11 +25,10 @@ _SUMMARY = re.compile(r"^=*\s*(?P<body>(\d+ \w+(, )?)+) in [\d.]+s", re.M)
 
 
 def _counts(text: str) -> dict[str, int]:
-    found = _SUMMARY.findall(text)
+    found = list(_SUMMARY.finditer(text))
     if not found:
         raise RuntimeError("no pytest summary line in the output")
-    last = [m for m in _SUMMARY.finditer(text)][-1]["body"]
-    return {w: int(n) for n, w in re.findall(r"(\d+) (\w+)", last)}
+    return {w: int(n) for n, w in re.findall(r"(\d+) (\w+)", found[-1]["body"])}
 
 
 def _timed(cmd: list[str], cwd: Path, env: dict[str, str]) -> dict:

@@ -10,7 +10,6 @@ docs/results.md). Reports are computed from the stored rows by the sweep's own r
 from __future__ import annotations
 
 from collections.abc import Callable
-from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -21,16 +20,9 @@ from ...sweep.report import (PairedRows, fmt_ci, fmt_num, format_report, metric_
                              sweep_manifest)
 from ..tables import fenced, ratio_cell
 from ..base import Experiment, Job, Results, evaluator, job
-from ..jobs import job_inputs, scenario_table, sweep_file, sweep_jobs
+from ..jobs import job_inputs, scenario_table, shipped_sweep, sweep_jobs
 
 __all__ = ["EXPERIMENTS", "sweep_report", "sweep_rows"]
-
-
-@lru_cache(maxsize=16)
-def _sweep(ref: str):  # noqa: ANN202 - sweep.spec.Sweep
-    from ...sweep.spec import load_sweep
-
-    return load_sweep(sweep_file(ref), yes=True)
 
 
 def sweep_rows(res: Results, name: str) -> list[dict]:
@@ -43,7 +35,7 @@ def sweep_rows(res: Results, name: str) -> list[dict]:
 def sweep_report(res: Results, name: str, ref: str) -> tuple[dict, PairedRows]:
     """The report (what ``report.json`` holds) of the shipped sweep ``ref`` from experiment ``name``'s stored
     rows, the sweep file named by its file name, and the rows as the report read them."""
-    sw = _sweep(ref)
+    sw = shipped_sweep(ref)
     return report_of_rows(sweep_rows(res, name), sweep_manifest(sw, Path(ref).name))
 
 
@@ -57,7 +49,7 @@ def _render_contest(res: Results) -> dict[str, str]:
     from ...scenario.schema import load_scenario
 
     rep, _rows = sweep_report(res, "contest", "contest.toml")
-    sc = load_scenario(_sweep("contest.toml").base_path)
+    sc = load_scenario(shipped_sweep("contest.toml").base_path)
     reads, base = {v: sc.reads_acceleration(v) for v in sc.variants}, rep["baseline"]
     out = ["| variant | reads q̂̈ | pan RMS e (°) | ratio [95 % CI] | tilt RMS e (°) | ratio [95 % CI] | "
            "pan RMS τ (N·m) | ratio | n |", "|---|---|---|---|---|---|---|---|---|"]
